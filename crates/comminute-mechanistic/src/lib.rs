@@ -38,6 +38,7 @@
 
 pub mod capture;
 pub mod error;
+mod integrator;
 pub mod model;
 pub mod rates;
 pub mod spectrum;

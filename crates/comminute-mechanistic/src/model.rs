@@ -49,10 +49,9 @@
 //!   node, and equals `w_i` at and above the top node (the virgin CDF is set to 1 there; the
 //!   mass it leaves out, `1 - F(top)`, is below 1e-9 with the defaults).
 //! * Spectrum: the bins of [`crate::spectrum`].
-//! * Time: adaptive Dormand-Prince 5(4) (`ode_solvers`), relative tolerance `rtol`, absolute
-//!   `atol` (mass fractions), steps capped at `max_step_s`, restarted at each output time.
-
-use std::cell::RefCell;
+//! * Time: TR-BDF2 (L-stable, second order) with step sizes `T / 2^m` of each output interval
+//!   `T`, controlled by an embedded error estimate with relative tolerance `rtol` and absolute
+//!   tolerance `atol` (mass fractions), at most `max_step_s` (see the `integrator` module).
 
 use comminute_breakage::energy::beta_family;
 use comminute_breakage::fracture::{FractureEnergyDistribution, damage, mean_particle_mass_kg};
@@ -60,11 +59,10 @@ use comminute_breakage::matrix::BreakageMatrix;
 use comminute_breakage::t10::TavaresT10;
 use comminute_core::error::positive;
 use comminute_core::{CoreError, Material, SieveSeries};
-use ode_solvers::{DVector, Dopri5, System};
 use serde::{Deserialize, Serialize};
 
 use crate::capture::{BedCompression, capture};
-use crate::error::{MechError, Result};
+use crate::error::Result;
 use crate::spectrum::CollisionEnvironment;
 
 /// Numerical parameters of the model.
@@ -95,8 +93,8 @@ impl Default for Discretisation {
             sigmas_below: 7.0,
             sigmas_above: 6.0,
             t10_nodes: 48,
-            rtol: 1e-6,
-            atol: 1e-10,
+            rtol: 1e-4,
+            atol: 1e-8,
             max_step_s: 60.0,
         }
     }
@@ -104,14 +102,14 @@ impl Default for Discretisation {
 
 impl Discretisation {
     /// Every step size halved: twice the energy nodes per sigma, twice the t10 nodes, and the
-    /// integration tolerances divided by 32 (the local error of a 5th-order step scales as
-    /// `h^5`) with half the largest step.
+    /// integration tolerances divided by 8 (the local error of the second-order TR-BDF2 step
+    /// scales as `h^3`) with half the largest step.
     pub fn refined(&self) -> Self {
         Self {
             nodes_per_sigma: 2.0 * self.nodes_per_sigma,
             t10_nodes: 2 * self.t10_nodes,
-            rtol: self.rtol / 32.0,
-            atol: self.atol / 32.0,
+            rtol: self.rtol / 8.0,
+            atol: self.atol / 8.0,
             max_step_s: 0.5 * self.max_step_s,
             ..*self
         }
@@ -160,6 +158,14 @@ impl Default for ModelOptions {
             damage: true,
             surface_breakage: true,
         }
+    }
+}
+
+/// `out = A x` for a row-major square matrix `a`.
+pub(crate) fn mat_vec(a: &[f64], x: &[f64], out: &mut [f64]) {
+    let k = x.len();
+    for (o, row) in out.iter_mut().zip(a.chunks_exact(k)) {
+        *o = row.iter().zip(x).map(|(p, q)| p * q).sum();
     }
 }
 
@@ -360,6 +366,7 @@ pub struct MechanisticModel {
     holdup_kg: f64,
     options: ModelOptions,
     material_name: String,
+    levels: std::sync::Arc<crate::integrator::LevelCache>,
 }
 
 /// Statistics of one time integration.
@@ -525,6 +532,7 @@ impl MechanisticModel {
             holdup_kg,
             options: *options,
             material_name: material.name.clone(),
+            levels: Default::default(),
         })
     }
 
@@ -625,8 +633,16 @@ impl MechanisticModel {
         (k, t)
     }
 
-    /// Right-hand side. `first` is the first class that can hold mass.
+    /// Right-hand side at `y`, the t10 of the breakage functions from `y` itself. `first` is
+    /// the first class that can hold mass.
     fn rhs(&self, y: &[f64], dy: &mut [f64], h: &mut [f64], first: usize) {
+        let mut cols = vec![Vec::new(); self.n - 1];
+        self.t10_columns(y, first, &mut cols);
+        self.rhs_with(y, &cols, dy, h, first);
+    }
+
+    /// Right-hand side at `y` with given breakage-function columns.
+    pub(crate) fn rhs_with(&self, y: &[f64], cols: &[Vec<(usize, f64)>], dy: &mut [f64], h: &mut [f64], first: usize) {
         dy.fill(0.0);
         h.fill(0.0);
         let n = self.n;
@@ -635,45 +651,12 @@ impl MechanisticModel {
             let kk = c.grid.len();
             let off = self.offsets[i];
             let phi = &y[off..off + kk];
-            let w = phi[kk - 1];
-            // Survivors, damage and capture loss.
             let out = &mut dy[off..off + kk];
-            for (g, o) in out.iter_mut().enumerate() {
-                let row = &c.q[g * kk..(g + 1) * kk];
-                *o = row.iter().zip(phi).map(|(a, b)| a * b).sum();
-            }
-            // Body and surface breakage. The mass rates use Phi(eps) as the survivors' matrix
-            // does (unclamped), so that what leaves the class is exactly what arrives elsewhere.
-            for b in &c.bins {
-                let broken = b.at_eps.eval(phi);
-                let r = b.rate_per_s * broken;
-                if r != 0.0 {
-                    let (k, t) = if broken > 0.0 && w > 0.0 {
-                        let e50b = c.grid.inverse(phi, 0.5 * broken.min(w));
-                        let ratio = if e50b > 0.0 { b.eps_j_kg / e50b } else { 1.0 };
-                        self.t10_weights(self.t10.t10_pct(ratio.max(1.0)))
-                    } else {
-                        (0, 0.0)
-                    };
-                    let (c0, c1) = (&c.b_columns[k], &c.b_columns[k + 1]);
-                    for (m, (v0, v1)) in c0.iter().zip(c1).enumerate() {
-                        h[i + m] += r * ((1.0 - t) * v0 + t * v1);
-                    }
-                }
-                if self.kappa > 0.0 {
-                    let s = self.kappa * b.rate_per_s * (w - broken);
-                    for (m, hm) in h.iter_mut().enumerate().skip(i + 1) {
-                        *hm += s * self.abrasion[m][i];
-                    }
-                }
-            }
-        }
-        for (i, (c, &hi)) in self.classes.iter().zip(h.iter()).enumerate().skip(first) {
-            let off = self.offsets[i];
-            if hi != 0.0 {
-                for (g, &f) in c.f0.iter().enumerate() {
-                    dy[off + g] += hi * f;
-                }
+            mat_vec(&c.q, phi, out);
+            let own = self.breakage_of(i, phi, &cols[i], h);
+            h[i] += own;
+            for (g, &f) in c.f0.iter().enumerate() {
+                out[g] += h[i] * f;
             }
         }
         dy[self.state_len - 1] = h[n - 1];
@@ -706,60 +689,102 @@ impl MechanisticModel {
             }
         }
         let first = feed.iter().position(|&w| w > 0.0).unwrap_or(self.n - 1);
-        let mut y = DVector::from_vec(self.initial_state(feed));
-        let mut t = 0.0;
-        let mut stats = SolverStats::default();
-        let mut retained = Vec::with_capacity(times_s.len());
-        let d = self.options.discretisation;
-        for &t_out in times_s {
-            if t_out > t {
-                let sys = Rhs { model: self, first, scratch: RefCell::new(vec![0.0; self.n]) };
-                let span = t_out - t;
-                let mut solver = Dopri5::from_param(
-                    sys,
-                    t,
-                    t_out,
-                    span,
-                    y.clone(),
-                    d.rtol,
-                    d.atol,
-                    0.9,
-                    0.04,
-                    0.2,
-                    10.0,
-                    d.max_step_s.min(span),
-                    0.0,
-                    1_000_000,
-                    1000,
-                    ode_solvers::OutputType::Sparse,
-                );
-                let s = solver.integrate().map_err(|e| MechError::Integration(e.to_string()))?;
-                stats.evaluations += s.num_eval as u64;
-                stats.accepted_steps += s.accepted_steps as u64;
-                stats.rejected_steps += s.rejected_steps as u64;
-                y = solver
-                    .y_out()
-                    .last()
-                    .cloned()
-                    .ok_or_else(|| MechError::Integration("the solver returned no state".into()))?;
-                t = t_out;
-            }
-            retained.push(self.retained_of(y.as_slice()));
-        }
-        Ok(BatchResult { times_s: times_s.to_vec(), retained, stats })
+        let y0 = self.initial_state(feed);
+        crate::integrator::integrate(self, y0, first, times_s)
     }
-}
 
-struct Rhs<'a> {
-    model: &'a MechanisticModel,
-    first: usize,
-    scratch: RefCell<Vec<f64>>,
-}
+    pub(crate) fn level_cache(&self) -> &crate::integrator::LevelCache {
+        &self.levels
+    }
 
-impl System<f64, DVector<f64>> for Rhs<'_> {
-    fn system(&self, _t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
-        let mut h = self.scratch.borrow_mut();
-        self.model.rhs(y.as_slice(), dy.as_mut_slice(), &mut h, self.first);
+    pub(crate) fn n(&self) -> usize {
+        self.n
+    }
+
+    pub(crate) fn offsets(&self) -> &[usize] {
+        &self.offsets
+    }
+
+    pub(crate) fn class_len(&self, i: usize) -> usize {
+        self.classes[i].grid.len()
+    }
+
+    /// `L_i = (1 - kappa) Q_i - C_i I` of class `i`, row-major.
+    pub(crate) fn linear_operator(&self, i: usize) -> &[f64] {
+        &self.classes[i].q
+    }
+
+    /// Virgin CDF of class `i` on its grid.
+    pub(crate) fn virgin_cdf(&self, i: usize) -> &[f64] {
+        &self.classes[i].f0
+    }
+
+    pub(crate) fn retained(&self, y: &[f64]) -> Vec<f64> {
+        self.retained_of(y)
+    }
+
+    /// The t10 interpolation weights of every bin of every class from state `y` (M-13 with the
+    /// current distributions).
+    pub(crate) fn t10_columns(&self, y: &[f64], first: usize, cols: &mut [Vec<(usize, f64)>]) {
+        for i in first..self.n - 1 {
+            let c = &self.classes[i];
+            let kk = c.grid.len();
+            let off = self.offsets[i];
+            let phi = &y[off..off + kk];
+            let w = phi[kk - 1];
+            let out = &mut cols[i];
+            out.clear();
+            for b in &c.bins {
+                let broken = b.at_eps.eval(phi);
+                out.push(if broken > 0.0 && w > 0.0 {
+                    let e50b = c.grid.inverse(phi, 0.5 * broken.min(w));
+                    let ratio = if e50b > 0.0 { b.eps_j_kg / e50b } else { 1.0 };
+                    self.t10_weights(self.t10.t10_pct(ratio.max(1.0)))
+                } else {
+                    (0, 0.0)
+                });
+            }
+        }
+    }
+
+    /// Breakage of class `i` with distribution `phi` (body with the columns `cols`, surface)
+    /// added to the appearance rates `h` of the classes finer than `i` (1/s); returns the
+    /// self-appearance rate (body progeny that stays in class `i`).
+    pub(crate) fn breakage_of(&self, i: usize, phi: &[f64], cols: &[(usize, f64)], h: &mut [f64]) -> f64 {
+        let c = &self.classes[i];
+        let w = phi[c.grid.len() - 1];
+        let mut own = 0.0;
+        for (b, &(k, t)) in c.bins.iter().zip(cols) {
+            let broken = b.at_eps.eval(phi);
+            let r = b.rate_per_s * broken;
+            if r != 0.0 {
+                let (c0, c1) = (&c.b_columns[k], &c.b_columns[k + 1]);
+                own += r * ((1.0 - t) * c0[0] + t * c1[0]);
+                for (m, (v0, v1)) in c0.iter().zip(c1).enumerate().skip(1) {
+                    h[i + m] += r * ((1.0 - t) * v0 + t * v1);
+                }
+            }
+            if self.kappa > 0.0 {
+                let s = self.kappa * b.rate_per_s * (w - broken);
+                for (m, hm) in h.iter_mut().enumerate().skip(i + 1) {
+                    *hm += s * self.abrasion[m][i];
+                }
+            }
+        }
+        own
+    }
+
+    /// The vector `s` with `s . phi` = the self-appearance rate of class `i` for the columns
+    /// `cols` (linear in `phi`).
+    pub(crate) fn self_appearance_vector(&self, i: usize, cols: &[(usize, f64)], s: &mut [f64]) {
+        let c = &self.classes[i];
+        s.fill(0.0);
+        for (b, &(k, t)) in c.bins.iter().zip(cols) {
+            let bii = (1.0 - t) * c.b_columns[k][0] + t * c.b_columns[k + 1][0];
+            let coef = b.rate_per_s * bii;
+            s[b.at_eps.i0] += coef * b.at_eps.w0;
+            s[b.at_eps.i1] += coef * b.at_eps.w1;
+        }
     }
 }
 

@@ -17,7 +17,9 @@ use crate::model::{MechanisticModel, SolverStats};
 pub struct RateOptions {
     /// Number of sampled times after `t = 0`.
     pub points: usize,
-    /// Latest time (s); M-19's 30 min by default.
+    /// Latest time (s); M-19's 30 min by default. Sampling stops at `3 / k0` (5 % left at the
+    /// initial rate `k0`) when that comes first; the interval between samples is the power of
+    /// two seconds at or below `t_end / points`.
     pub max_time_s: f64,
 }
 
@@ -93,8 +95,11 @@ pub fn class_rate(model: &MechanisticModel, i: usize, opts: &RateOptions) -> Res
     let breakage_function: Vec<f64> =
         (0..n).map(|m| if m > i && leaving > 0.0 { d0[m].max(0.0) / leaving } else { 0.0 }).collect();
     // Sample until about 5 % would be left at the initial rate, within 30 min.
+    // The interval between samples is a power of two seconds (so that the integrator's
+    // power-of-two steps reach every sample without extra short steps).
     let t_end = if k0 > 0.0 { (3.0 / k0).min(opts.max_time_s) } else { opts.max_time_s };
-    let times: Vec<f64> = (0..=opts.points).map(|k| t_end * k as f64 / opts.points as f64).collect();
+    let interval = (t_end / opts.points as f64).log2().floor().exp2();
+    let times: Vec<f64> = (0..=opts.points).map(|k| interval * k as f64).collect();
     let sim = model.simulate(&feed, &times)?;
     let remaining: Vec<f64> = sim.retained.iter().map(|w| w[i].max(0.0)).collect();
     let fit = first_order_rate(&times, &remaining).map_err(|e| {
