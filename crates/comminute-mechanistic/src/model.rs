@@ -725,6 +725,7 @@ impl MechanisticModel {
 
     /// The t10 interpolation weights of every bin of every class from state `y` (M-13 with the
     /// current distributions).
+    #[allow(clippy::needless_range_loop)]
     pub(crate) fn t10_columns(&self, y: &[f64], first: usize, cols: &mut [Vec<(usize, f64)>]) {
         for i in first..self.n - 1 {
             let c = &self.classes[i];
