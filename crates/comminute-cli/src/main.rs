@@ -3,7 +3,8 @@
 //! Every command prints a human-readable table by default and one JSON object with `--json`.
 //!
 //! ```text
-//! comminute run                                           # the main job on its embedded default
+//! comminute simulate --out results                       # the main job on its embedded default
+//! comminute run                                           # breakage characterisation of a material
 //! comminute breakage tn --material copper_ore --t10 20 --json
 //! comminute fit jk --data examples/data/drop-weight.csv
 //! ```
@@ -34,8 +35,11 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// The main job on an embedded default: breakage characterisation of a built-in material
-    /// (its t-family, strength per size class and breakage matrix).
+    /// The main job: DEM of a mill -> collision spectra -> the mechanistic ball mill model of a
+    /// material -> product size distributions, breakage rates, fits and an HTML report.
+    Simulate(commands::simulate::SimulateArgs),
+    /// Breakage characterisation of a built-in material on an embedded default (its t-family,
+    /// strength per size class and breakage matrix).
     Run(commands::run::RunArgs),
     /// The material library.
     Materials {
@@ -86,6 +90,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let global = Global { materials: cli.materials, json: cli.json };
     let result = match cli.command {
+        Command::Simulate(a) => commands::simulate::run(&global, &a),
         Command::Run(a) => commands::run::run(&global, &a),
         Command::Materials { command } => commands::materials::run(&global, &command),
         Command::Breakage { command } => commands::breakage::run(&global, &command),

@@ -378,3 +378,64 @@ fn dem_mill_short_run_writes_summary_spectrum_and_vtk() {
     fails(&["dem", "mill", "--filling", "0.9", "--quiet"]);
     fails(&["dem", "mill", "--vtk-every-s", "0.1", "--quiet"]);
 }
+
+#[test]
+fn simulate_from_spectrum_tables_writes_the_report_and_a_pbm_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sim");
+    let o = out.to_str().unwrap();
+    let v = ok_json(&["simulate", "examples/simulate-from-spectra.toml", "--out", o]);
+    // Units in the keys, one rate per breakable class, P80 per time.
+    let k = v["k_per_min"].as_array().unwrap();
+    assert_eq!(k.len(), 13);
+    assert!(k.iter().all(|r| r["k_per_min"].as_f64().unwrap() > 0.0));
+    assert!(v["S1_per_min"].as_f64().unwrap() > 0.0);
+    let p80 = v["p80_um"].as_array().unwrap();
+    assert_eq!(p80.len(), 8);
+    let first = p80[0]["p80_um"].as_f64().unwrap();
+    let later = p80[4]["p80_um"].as_f64().unwrap();
+    assert!(later < first, "{first} {later}");
+    // P/M from the given power and the hold-up: 111.4 W / 4.4734 kg.
+    let pm = v["specific_power_kw_t"].as_f64().unwrap();
+    assert!((pm - 111.4 / v["holdup_kg"].as_f64().unwrap()).abs() < 1e-9 && (pm - 24.903).abs() < 0.01, "{pm}");
+    assert!((v["collision_frequency_per_s"].as_f64().unwrap() - 18147.6).abs() < 1e-6);
+    for f in [
+        "summary.json",
+        "index.html",
+        "spectrum.csv",
+        "products.csv",
+        "rates.csv",
+        "disappearance.csv",
+        "breakage_function.csv",
+        "pbm-continuous.toml",
+        "rates.svg",
+        "rates.png",
+        "products.png",
+        "spectrum.svg",
+        "disappearance.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("<svg") && html.contains("Breakage rates") && !html.contains("<script"));
+    // The products conserve mass: 100 % passes the top sieve at every time.
+    let products = std::fs::read_to_string(out.join("products.csv")).unwrap();
+    let top: Vec<f64> = products.lines().nth(1).unwrap().split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+    assert!(top.iter().all(|p| (p - 100.0).abs() < 1e-6), "{top:?}");
+    // The export runs through the continuous mill and closes its mass balance.
+    let pbm = ok_json(&["pbm", "continuous", out.join("pbm-continuous.toml").to_str().unwrap()]);
+    let s = pbm.to_string();
+    assert!(s.contains("product"), "{s}");
+}
+
+#[test]
+fn simulate_bad_config_names_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    let text = std::fs::read_to_string(examples().join("simulate-from-spectra.toml")).unwrap();
+    std::fs::write(&cfg, text.replace("powder_filling = 1.0", "powder_filling = -1.0")).unwrap();
+    let out = dir.path().join("o");
+    let err = fails(&["simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(err.contains("holdup.powder_filling") && err.contains("bad.toml"), "{err}");
+    assert!(!out.exists(), "nothing written on a bad config");
+}

@@ -27,6 +27,7 @@ pub mod error;
 pub mod labdata;
 pub mod material_toml;
 pub mod pbm_config;
+pub mod simulate_config;
 pub mod table;
 pub mod vtk;
 

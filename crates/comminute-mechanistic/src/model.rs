@@ -146,8 +146,11 @@ pub struct ModelOptions {
     /// Weakening of survivors by damage (M-14, M-41); `false` keeps survivors' strength
     /// (they are only re-sorted as the survivors of a truncation).
     pub damage: bool,
-    /// Surface breakage (abrasion, M-8 with `kappa = t_a / 100`).
+    /// Surface breakage (abrasion, M-8).
     pub surface_breakage: bool,
+    /// The surface-breakage fraction per capture of an unbroken particle; `None` reads it from
+    /// the material as `kappa = t_a / 100` (MODELS.md M-40).
+    pub kappa: Option<f64>,
 }
 
 impl Default for ModelOptions {
@@ -157,6 +160,7 @@ impl Default for ModelOptions {
             bed: BedCompression::default(),
             damage: true,
             surface_breakage: true,
+            kappa: None,
         }
     }
 }
@@ -410,7 +414,7 @@ impl MechanisticModel {
                 CoreError::InsufficientData("the mechanistic model needs at least two size classes".into()).into()
             );
         }
-        let kappa = if options.surface_breakage { material.ta_pct / 100.0 } else { 0.0 };
+        let kappa = if options.surface_breakage { options.kappa.unwrap_or(material.ta_pct / 100.0) } else { 0.0 };
         comminute_core::error::in_range("surface breakage fraction kappa = t_a / 100", kappa, 0.0, 1.0)?;
         let t10 = TavaresT10::new(material.t10_a_pct, material.t10_b_prime)?;
         let family = beta_family(material)?;

@@ -140,7 +140,9 @@ pub struct AustinRateFit {
     pub lambda: ParamEstimate,
     /// R^2 of `ln k`.
     pub r2_ln: f64,
-    /// Size of the maximum rate (mm), when `0 < a < Lambda`.
+    /// Size of the maximum rate (mm), when `0 < a < Lambda` and it lies within the fitted sizes
+    /// (otherwise the rates rise or fall over the whole range and `mu`, `Lambda` only describe
+    /// the curvature).
     pub size_of_max_mm: Option<f64>,
     /// Points used (positive rates).
     pub n: usize,
@@ -197,6 +199,8 @@ pub fn fit_austin_rates(d_m: &[f64], rate_per_s: &[f64]) -> Result<AustinRateFit
         }
     }
     let sol = least_squares_multistart(&starts, &resid_u, None)?;
+    let d_lo = pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let d_hi = pts.iter().map(|p| p.0).fold(0.0, f64::max);
     let th = to_phys(&sol.x);
     let resid_phys = |t: &[f64]| pts.iter().map(|&(d, y)| model_ln(t, d) - y).collect::<Vec<f64>>();
     let stats = physical_stats(&th, &[true; 4], &resid_phys);
@@ -209,7 +213,7 @@ pub fn fit_austin_rates(d_m: &[f64], rate_per_s: &[f64]) -> Result<AustinRateFit
         mu_mm: est[2],
         lambda: est[3],
         r2_ln: r_squared(stats.ssr, &ys),
-        size_of_max_mm: austin.size_of_maximum().map(|d| d * 1e3),
+        size_of_max_mm: austin.size_of_maximum().map(|d| d * 1e3).filter(|&d| d >= d_lo && d <= d_hi),
         n: pts.len(),
     })
 }

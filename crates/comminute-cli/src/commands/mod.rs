@@ -9,3 +9,5 @@ pub mod power;
 pub mod psd;
 pub mod run;
 pub mod scaleup;
+pub mod simulate;
+pub mod simulate_report;

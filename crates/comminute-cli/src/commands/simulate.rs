@@ -1,0 +1,380 @@
+//! `comminute simulate [CONFIG.toml] --out DIR`: DEM of the mill -> collision spectra ->
+//! mechanistic batch grinding of the material (M-40 .. M-43) -> rates, fits and a report.
+//!
+//! The pieces (`dem_record`, `environment`, `mechanistic`) are shared with `comminute sweep`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use comminute_core::{Material, SizeDistribution};
+use comminute_dem::contact::RollingModel;
+use comminute_dem::mill::{Liner, MillSpec, run_mill};
+use comminute_io::simulate_config::{
+    DEFAULT_SIMULATE_TOML, EnvironmentSource, LinerToml, MillToml, RollingToml, SimulateConfig, parse_simulate_config,
+    read_simulate_config,
+};
+use comminute_io::table::Table;
+use comminute_mechanistic::spectrum::ContactGeometry;
+use comminute_mechanistic::{
+    AustinRateFit, BatchResult, ClassRate, CollisionEnvironment, CollisionType, Holdup, MechanisticModel, ModelOptions,
+    RateOptions, fit_austin_rates,
+};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+use crate::Global;
+use crate::common::{find_material, json, num};
+
+/// Options of `simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Configuration (TOML); without it the embedded default runs (the CT13 lab mill grinding a
+    /// narrow feed of copper ore). `--print-config` shows it.
+    pub config: Option<PathBuf>,
+    /// Output folder (summary.json, CSVs, SVG/PNG plots, index.html).
+    #[arg(long, default_value = "simulate-out")]
+    pub out: PathBuf,
+    /// Print the embedded default configuration and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// What the DEM run gives the mechanistic model (cached by `sweep`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DemRecord {
+    /// The mill configuration that produced it.
+    pub mill: MillToml,
+    /// Balls.
+    pub n_balls: usize,
+    /// Mill speed (rpm).
+    pub rpm: f64,
+    /// Shell-torque power (W).
+    pub power_w: f64,
+    /// Dissipation-rate power (W).
+    pub power_dissipation_w: f64,
+    /// Length of the measuring window (s).
+    pub measured_s: f64,
+    /// Spectrum cut-off (J).
+    pub cutoff_j: f64,
+    /// Ball-ball collisions per second above the cut-off.
+    pub frequency_ball_ball_per_s: f64,
+    /// Ball-wall collisions per second above the cut-off.
+    pub frequency_ball_wall_per_s: f64,
+    /// Ball-ball collision energies (J) above the cut-off.
+    pub energies_ball_ball_j: Vec<f64>,
+    /// Ball-wall collision energies (J) above the cut-off.
+    pub energies_ball_wall_j: Vec<f64>,
+    /// Toe and shoulder angles (deg), if found.
+    pub toe_shoulder_deg: Option<(f64, f64)>,
+    /// Wall-clock time of the DEM (s).
+    pub wall_s: f64,
+    /// Particle-steps per second.
+    pub particle_steps_per_s: f64,
+}
+
+/// The DEM mill of a `[mill]` table.
+pub fn mill_spec(m: &MillToml) -> MillSpec {
+    MillSpec {
+        diameter_m: m.diameter_m,
+        length_m: m.length_m,
+        speed_fraction: m.speed_fraction,
+        filling: m.ball_filling,
+        ball_diameter_m: m.ball_mm * 1e-3,
+        liner: match m.liner {
+            LinerToml::Square => Liner::SquareLifters {
+                count: m.lifters,
+                height_m: m.lifter_height_mm * 1e-3,
+                width_m: m.lifter_width_mm * 1e-3,
+            },
+            LinerToml::Smooth => Liner::Smooth,
+        },
+        rolling: match m.rolling {
+            RollingToml::Edem => RollingModel::Edem,
+            RollingToml::Liggghts => RollingModel::Liggghts,
+            RollingToml::None => RollingModel::None,
+        },
+        restitution: m.restitution,
+        mu_s: m.mu_s,
+        mu_r: m.mu_r,
+        settle_s: m.settle_s,
+        warmup_revolutions: m.warmup_revolutions,
+        measure_revolutions: m.measure_revolutions,
+        cutoff_j: m.cutoff_j,
+        ..MillSpec::default()
+    }
+}
+
+/// Runs the DEM of `m` (single thread), with a progress bar unless `quiet`.
+pub fn dem_record(m: &MillToml, quiet: bool) -> Result<DemRecord> {
+    let spec = mill_spec(m);
+    let bar = (!quiet).then(|| {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "DEM {spinner} [{elapsed_precise}] {bar:40} {percent:>3}% ETA {eta}",
+            )
+            .expect("valid template"),
+        );
+        b
+    });
+    let mut progress = |f: f64| {
+        if let Some(b) = &bar {
+            b.set_position((f * 1000.0) as u64);
+        }
+    };
+    let r = run_mill(&spec, &mut progress).context("DEM of the mill")?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let s = &r.spectrum;
+    Ok(DemRecord {
+        mill: m.clone(),
+        n_balls: r.n_balls,
+        rpm: r.rpm,
+        power_w: r.power_torque_w,
+        power_dissipation_w: r.power_dissipation_w,
+        measured_s: r.measured_s,
+        cutoff_j: s.cutoff_j,
+        frequency_ball_ball_per_s: s.ball_ball.frequency_per_s,
+        frequency_ball_wall_per_s: s.ball_wall.frequency_per_s,
+        energies_ball_ball_j: s.energies_ball_ball_j.clone(),
+        energies_ball_wall_j: s.energies_ball_wall_j.clone(),
+        toe_shoulder_deg: r.toe_shoulder_deg,
+        wall_s: r.wall_s,
+        particle_steps_per_s: r.particle_steps_per_s,
+    })
+}
+
+/// Contact geometries of the mill's media for capture (M-42), with the given elastic properties.
+fn geometries(ball_mm: f64, young_pa: f64, poisson: f64) -> Result<(ContactGeometry, ContactGeometry)> {
+    let r = 0.5e-3 * ball_mm;
+    Ok((
+        ContactGeometry::from_bodies(r, r, young_pa, poisson, young_pa, poisson)?,
+        ContactGeometry::from_bodies(r, f64::INFINITY, young_pa, poisson, young_pa, poisson)?,
+    ))
+}
+
+/// The collision environment from a DEM record.
+pub fn environment_from_dem(rec: &DemRecord, cfg: &SimulateConfig) -> Result<CollisionEnvironment> {
+    let (gbb, gbw) = geometries(rec.mill.ball_mm, cfg.young_pa, cfg.poisson)?;
+    let bb = CollisionType::from_samples(
+        "ball-ball",
+        &rec.energies_ball_ball_j,
+        rec.cutoff_j,
+        rec.frequency_ball_ball_per_s,
+        cfg.bins_per_decade,
+        gbb,
+    )?;
+    let bw = CollisionType::from_samples(
+        "ball-wall",
+        &rec.energies_ball_wall_j,
+        rec.cutoff_j,
+        rec.frequency_ball_wall_per_s,
+        cfg.bins_per_decade,
+        gbw,
+    )?;
+    Ok(CollisionEnvironment::new(vec![bb, bw])?)
+}
+
+fn read_cdf(path: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
+    let t = Table::read(path)?;
+    t.require_rows(1, "a collision energy spectrum")?;
+    Ok((t.positive("energy_j")?, t.numbers_in("cumulative_fraction", 0.0, 1.0, "a cumulative fraction")?))
+}
+
+/// The environment and (when known) the shell power: from DEM (run or given) or from tables.
+pub fn environment(cfg: &SimulateConfig, dem: Option<&DemRecord>) -> Result<(CollisionEnvironment, Option<f64>)> {
+    match (&cfg.environment, dem) {
+        (EnvironmentSource::Dem, Some(rec)) => Ok((environment_from_dem(rec, cfg)?, Some(rec.power_w))),
+        (EnvironmentSource::Dem, None) => bail!("internal: DEM environment without a DEM record"),
+        (EnvironmentSource::Tables { ball_ball, ball_wall, power_w, bins_per_decade }, _) => {
+            let (gbb, gbw) = geometries(cfg.mill.ball_mm, cfg.young_pa, cfg.poisson)?;
+            let mut types = Vec::new();
+            for (name, src, g) in [("ball-ball", ball_ball, gbb), ("ball-wall", ball_wall, gbw)] {
+                if let Some((p, f)) = src {
+                    let (e, c) = read_cdf(p)?;
+                    types.push(
+                        CollisionType::from_cdf_refined(name, &e, &c, *f, *bins_per_decade, g)
+                            .with_context(|| format!("{}", p.display()))?,
+                    );
+                }
+            }
+            Ok((CollisionEnvironment::new(types)?, *power_w))
+        }
+    }
+}
+
+/// The material of a configuration: from its file, `--materials`, or the library.
+pub fn material(global: &Global, cfg: &SimulateConfig, name: &str) -> Result<Material> {
+    if let Some(f) = &cfg.material_file {
+        let list = comminute_io::material_toml::read_materials(f)?;
+        if let Some(m) = list.into_iter().find(|m| m.name == name) {
+            return Ok(m);
+        }
+    }
+    find_material(global, name)
+}
+
+/// Powder hold-up (kg) of a configuration for a material in a mill.
+pub fn holdup_kg(cfg: &SimulateConfig, mill: &MillToml, m: &Material) -> Result<f64> {
+    let h = match (cfg.holdup_kg, cfg.powder_filling) {
+        (Some(kg), _) => Holdup::Mass { kg },
+        (None, Some(u)) => Holdup::cylinder(mill.diameter_m, mill.length_m, mill.ball_filling, u),
+        (None, None) => bail!("no hold-up"),
+    };
+    Ok(h.mass_kg(m.density_kg_m3)?)
+}
+
+/// Everything the mechanistic model computed for one mill and material.
+pub struct Mechanistic {
+    /// The model.
+    pub model: MechanisticModel,
+    /// The batch grinding of the configured feed.
+    pub batch: BatchResult,
+    /// P80 (m) at each output time (`None` below the finest sieve), the feed first.
+    pub p80_m: Vec<Option<f64>>,
+    /// Rate of every breakable class (narrow-size tests).
+    pub rates: Vec<ClassRate>,
+    /// Austin's M-18 fitted to the rates, or why it failed.
+    pub austin: std::result::Result<AustinRateFit, String>,
+    /// Wall-clock seconds of the batch run and of the rates.
+    pub wall_s: [f64; 2],
+}
+
+/// Runs the mechanistic model: the batch of the configured feed, and the rate of every class.
+pub fn mechanistic(cfg: &SimulateConfig, m: &Material, env: &CollisionEnvironment, holdup: f64) -> Result<Mechanistic> {
+    let opts = ModelOptions {
+        discretisation: cfg.discretisation,
+        bed: cfg.bed,
+        damage: cfg.damage,
+        surface_breakage: cfg.surface_breakage,
+        kappa: cfg.kappa,
+    };
+    let model = MechanisticModel::new(m, cfg.sieves.clone(), env, holdup, &opts)?;
+    let t0 = Instant::now();
+    let mut times = vec![0.0];
+    times.extend(&cfg.times_s);
+    let batch = model.simulate(&cfg.feed, &times)?;
+    let t1 = Instant::now();
+    let p80_m = batch
+        .retained
+        .iter()
+        .map(|w| {
+            SizeDistribution::from_retained(cfg.sieves.clone(), w.iter().map(|v| v.max(0.0)).collect())
+                .ok()
+                .and_then(|d| d.percent_passing_size(80.0).ok())
+        })
+        .collect();
+    let n = cfg.sieves.n_classes();
+    let rates = (0..n - 1)
+        .into_par_iter()
+        .map(|i| comminute_mechanistic::rates::class_rate(&model, i, &RateOptions::default()))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let t2 = Instant::now();
+    let d: Vec<f64> = rates.iter().map(|r| r.size_m).collect();
+    let k: Vec<f64> = rates.iter().map(|r| r.rate_per_s).collect();
+    let austin = fit_austin_rates(&d, &k).map_err(|e| e.to_string());
+    Ok(Mechanistic { model, batch, p80_m, rates, austin, wall_s: [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64()] })
+}
+
+fn est(p: &comminute_breakage::fit::common::ParamEstimate) -> serde_json::Value {
+    json!({"value": p.value, "std_error": p.std_error})
+}
+
+/// The Austin fit as JSON (with units in the keys).
+pub fn austin_json(a: &std::result::Result<AustinRateFit, String>) -> serde_json::Value {
+    match a {
+        Ok(f) => json!({
+            "S1_per_min": est(&f.s1_per_min), "a": est(&f.a), "mu_mm": est(&f.mu_mm), "Lambda": est(&f.lambda),
+            "r2_ln_k": f.r2_ln, "size_of_max_mm": f.size_of_max_mm, "points": f.n,
+        }),
+        Err(e) => json!({"error": e}),
+    }
+}
+
+/// Size of the largest rate among the classes (m).
+pub fn size_of_max_rate(rates: &[ClassRate]) -> Option<f64> {
+    rates.iter().filter(|r| r.rate_per_s > 0.0).max_by(|a, b| a.rate_per_s.total_cmp(&b.rate_per_s)).map(|r| r.size_m)
+}
+
+/// Entry point.
+pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
+    if a.print_config {
+        return Ok(DEFAULT_SIMULATE_TOML.to_string());
+    }
+    let t_start = Instant::now();
+    let cfg = match &a.config {
+        Some(p) => read_simulate_config(p)?,
+        None => parse_simulate_config(Path::new("<default>"), DEFAULT_SIMULATE_TOML)?,
+    };
+    let mat = material(global, &cfg, &cfg.material)?;
+    let dem = match cfg.environment {
+        EnvironmentSource::Dem => Some(dem_record(&cfg.mill, a.quiet || global.json)?),
+        EnvironmentSource::Tables { .. } => None,
+    };
+    let (env, power_w) = environment(&cfg, dem.as_ref())?;
+    let holdup = holdup_kg(&cfg, &cfg.mill, &mat)?;
+    let mech = mechanistic(&cfg, &mat, &env, holdup)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let summary = crate::commands::simulate_report::write_outputs(
+        &a.out,
+        &cfg,
+        &mat,
+        dem.as_ref(),
+        &env,
+        power_w,
+        &mech,
+        t_start.elapsed().as_secs_f64(),
+    )?;
+    if global.json {
+        return json(&summary);
+    }
+    let mut s = String::new();
+    s.push_str(&format!(
+        "Mechanistic ball mill model: {} in the {} x {} m mill ({} balls of {} mm, J = {}, {} % of critical)\n",
+        mat.name,
+        cfg.mill.diameter_m,
+        cfg.mill.length_m,
+        dem.as_ref().map_or("?".into(), |d| d.n_balls.to_string()),
+        cfg.mill.ball_mm,
+        cfg.mill.ball_filling,
+        100.0 * cfg.mill.speed_fraction
+    ));
+    s.push_str(&format!(
+        "collisions {} /s (median {} mJ), power {} W, hold-up {} kg, P/M {} kW/t\n",
+        num(env.frequency_per_s()),
+        env.median_energy_j().map_or("n/a".into(), |e| num(e * 1e3)),
+        power_w.map_or("n/a".into(), num),
+        num(holdup),
+        power_w.map_or("n/a".into(), |p| num(p / holdup))
+    ));
+    for (t, p) in std::iter::once(0.0).chain(cfg.times_s.iter().copied()).zip(&mech.p80_m) {
+        s.push_str(&format!(
+            "  t = {:>5} min  P80 = {} um\n",
+            num(t / 60.0),
+            p.map_or("below the finest sieve".into(), |v| num(v * 1e6))
+        ));
+    }
+    s.push_str("class  size_mm  k_per_min\n");
+    for r in &mech.rates {
+        s.push_str(&format!("{:>5}  {:>7}  {}\n", r.class, num(r.size_m * 1e3), num(r.rate_per_s * 60.0)));
+    }
+    match &mech.austin {
+        Ok(f) => s.push_str(&format!(
+            "Austin fit: S1 = {} /min, a = {}, mu = {} mm, Lambda = {}\n",
+            num(f.s1_per_min.value),
+            num(f.a.value),
+            num(f.mu_mm.value),
+            num(f.lambda.value)
+        )),
+        Err(e) => s.push_str(&format!("Austin fit failed: {e}\n")),
+    }
+    s.push_str(&format!("report: {}\n", a.out.join("index.html").display()));
+    Ok(s)
+}

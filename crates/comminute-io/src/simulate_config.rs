@@ -1,0 +1,733 @@
+//! The configuration of `comminute simulate` and `comminute sweep`: a mill (run by DEM, or
+//! collision spectra from files), a material, a feed and the mechanistic model's settings, in
+//! the field's units. Every table rejects unknown keys; every invalid value is reported with its
+//! dotted key. [`DEFAULT_SIMULATE_TOML`] is the embedded default (the CT13 lab mill grinding a
+//! narrow size feed of the built-in copper ore).
+//!
+//! ```toml
+//! version = 1
+//! [mill]                       # DEM of the media (defaults: the 0.30 x 0.30 m lab mill)
+//! diameter_m = 0.30
+//! length_m = 0.30
+//! speed_fraction = 0.68        # of critical, M-32
+//! ball_filling = 0.30          # J
+//! ball_mm = 25.0
+//! liner = "square"             # or "smooth"
+//! lifters = 8                  # square bars, height and width in mm
+//! lifter_height_mm = 10.0
+//! lifter_width_mm = 10.0
+//! rolling = "edem"             # edem | liggghts | none
+//! warmup_revolutions = 2.0
+//! measure_revolutions = 3.0
+//! # [spectrum]                 # instead of DEM: spectra from another code
+//! # ball_ball_csv = "bb.csv"   # columns energy_j,cumulative_fraction
+//! # ball_ball_frequency_per_s = 13000
+//! # ball_wall_csv = "bw.csv"
+//! # ball_wall_frequency_per_s = 5000
+//! # power_w = 110              # shell-torque power, for P/M
+//! [material]
+//! name = "copper_ore"          # built-in, or defined in `file` (or --materials)
+//! [sieves]
+//! top_mm = 7.9
+//! ratio = 1.4308100657886194   # 13 classes, 7.9 mm to 75 um, + the sink
+//! classes = 14
+//! [feed]
+//! monosize_class = 4
+//! [holdup]
+//! powder_filling = 1.0         # U: powder fills the ball-bed pores; or mass_kg = ...
+//! [output]
+//! times_min = [0.5, 1, 2, 4, 8, 15, 30]
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use comminute_core::SieveSeries;
+use comminute_mechanistic::{BedCompression, Discretisation};
+use serde::Deserialize;
+
+use crate::error::IoError;
+use crate::pbm_config::{FeedToml, SievesToml, check_version, key_err, parse_toml, read_text};
+
+/// The embedded default configuration of `comminute simulate`.
+pub const DEFAULT_SIMULATE_TOML: &str = r#"# comminute simulate: embedded default.
+# The CT13 lab mill (0.30 m x 0.30 m, 25 mm steel balls, J = 0.30, 68 % of critical, 8 square
+# lifters 10 x 10 mm) grinding a narrow 2.70-1.89 mm feed of the built-in copper ore.
+version = 1
+
+[mill]
+diameter_m = 0.30
+length_m = 0.30
+speed_fraction = 0.68
+ball_filling = 0.30
+ball_mm = 25.0
+liner = "square"
+lifters = 8
+lifter_height_mm = 10.0
+lifter_width_mm = 10.0
+rolling = "edem"
+warmup_revolutions = 2.0
+measure_revolutions = 3.0
+
+[material]
+name = "copper_ore"
+
+[sieves]
+# 13 classes from 7.9-5.52 mm down to 0.107-0.075 mm, and the sink below 75 um.
+top_mm = 7.9
+ratio = 1.4308100657886194
+classes = 14
+
+[feed]
+monosize_class = 4
+
+[holdup]
+powder_filling = 1.0
+
+[output]
+times_min = [0.5, 1, 2, 4, 8, 15, 30]
+"#;
+
+/// Liner profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinerToml {
+    /// Rectangular lifter bars.
+    Square,
+    /// A smooth shell.
+    Smooth,
+}
+
+/// Rolling friction model of the DEM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RollingToml {
+    /// EDEM type A.
+    Edem,
+    /// LIGGGHTS cdt.
+    Liggghts,
+    /// None.
+    None,
+}
+
+fn d_diameter() -> f64 {
+    0.30
+}
+fn d_length() -> f64 {
+    0.30
+}
+fn d_speed() -> f64 {
+    0.68
+}
+fn d_filling() -> f64 {
+    0.30
+}
+fn d_ball() -> f64 {
+    25.0
+}
+fn d_liner() -> LinerToml {
+    LinerToml::Square
+}
+fn d_lifters() -> usize {
+    8
+}
+fn d_lifter_mm() -> f64 {
+    10.0
+}
+fn d_rolling() -> RollingToml {
+    RollingToml::Edem
+}
+fn d_warmup() -> f64 {
+    2.0
+}
+fn d_measure() -> f64 {
+    3.0
+}
+fn d_settle() -> f64 {
+    0.6
+}
+fn d_restitution() -> f64 {
+    0.35
+}
+fn d_mu_s() -> f64 {
+    0.34
+}
+fn d_mu_r() -> f64 {
+    0.28
+}
+fn d_cutoff() -> f64 {
+    1e-4
+}
+
+/// `[mill]`: the DEM mill, in the field's units.
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MillToml {
+    /// Inner diameter (m).
+    #[serde(default = "d_diameter")]
+    pub diameter_m: f64,
+    /// Length (m).
+    #[serde(default = "d_length")]
+    pub length_m: f64,
+    /// Speed as a fraction of critical (M-32).
+    #[serde(default = "d_speed")]
+    pub speed_fraction: f64,
+    /// Ball filling J.
+    #[serde(default = "d_filling")]
+    pub ball_filling: f64,
+    /// Ball diameter (mm).
+    #[serde(default = "d_ball")]
+    pub ball_mm: f64,
+    /// Liner profile.
+    #[serde(default = "d_liner")]
+    pub liner: LinerToml,
+    /// Number of lifter bars (square liner).
+    #[serde(default = "d_lifters")]
+    pub lifters: usize,
+    /// Lifter height (mm).
+    #[serde(default = "d_lifter_mm")]
+    pub lifter_height_mm: f64,
+    /// Lifter width (mm).
+    #[serde(default = "d_lifter_mm")]
+    pub lifter_width_mm: f64,
+    /// Rolling friction model.
+    #[serde(default = "d_rolling")]
+    pub rolling: RollingToml,
+    /// Warm-up (revolutions).
+    #[serde(default = "d_warmup")]
+    pub warmup_revolutions: f64,
+    /// Measuring window (revolutions).
+    #[serde(default = "d_measure")]
+    pub measure_revolutions: f64,
+    /// Settling in the still drum (s).
+    #[serde(default = "d_settle")]
+    pub settle_s: f64,
+    /// Coefficient of restitution.
+    #[serde(default = "d_restitution")]
+    pub restitution: f64,
+    /// Static friction.
+    #[serde(default = "d_mu_s")]
+    pub mu_s: f64,
+    /// Rolling friction.
+    #[serde(default = "d_mu_r")]
+    pub mu_r: f64,
+    /// Spectrum cut-off (J).
+    #[serde(default = "d_cutoff")]
+    pub cutoff_j: f64,
+}
+
+impl Default for MillToml {
+    fn default() -> Self {
+        parse_toml::<MillToml>(Path::new("<default>"), "").expect("all mill keys have defaults")
+    }
+}
+
+impl MillToml {
+    /// Checks every value (dotted key `key.<field>` in errors).
+    pub fn validate(&self, path: &Path, key: &str) -> Result<(), IoError> {
+        let pos = |k: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(key_err(path, &format!("{key}.{k}"), format!("must be a positive number, got {v}")))
+            }
+        };
+        pos("diameter_m", self.diameter_m)?;
+        pos("length_m", self.length_m)?;
+        pos("ball_mm", self.ball_mm)?;
+        pos("measure_revolutions", self.measure_revolutions)?;
+        pos("cutoff_j", self.cutoff_j)?;
+        pos("lifter_height_mm", self.lifter_height_mm)?;
+        pos("lifter_width_mm", self.lifter_width_mm)?;
+        let range = |k: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && v > lo && v < hi {
+                Ok(())
+            } else {
+                Err(key_err(path, &format!("{key}.{k}"), format!("must lie in ({lo}, {hi}), got {v}")))
+            }
+        };
+        range("speed_fraction", self.speed_fraction, 0.0, 2.0)?;
+        range("ball_filling", self.ball_filling, 0.0, 0.6)?;
+        range("restitution", self.restitution, 0.0, 1.0)?;
+        range("mu_s", self.mu_s, -1e-12, 10.0)?;
+        range("mu_r", self.mu_r, -1e-12, 10.0)?;
+        if !(self.warmup_revolutions.is_finite() && self.warmup_revolutions >= 0.0) {
+            return Err(key_err(path, &format!("{key}.warmup_revolutions"), "must be >= 0"));
+        }
+        if !(self.settle_s.is_finite() && self.settle_s >= 0.0) {
+            return Err(key_err(path, &format!("{key}.settle_s"), "must be >= 0"));
+        }
+        if self.ball_mm * 1e-3 * 2.0 >= self.diameter_m {
+            return Err(key_err(path, &format!("{key}.ball_mm"), "balls must be smaller than half the mill diameter"));
+        }
+        if self.liner == LinerToml::Square && self.lifters == 0 {
+            return Err(key_err(path, &format!("{key}.lifters"), "a square liner needs at least one lifter"));
+        }
+        Ok(())
+    }
+
+    /// A stable text key of everything that changes the DEM result (for caching spectra).
+    pub fn cache_key(&self) -> String {
+        serde_json::to_string(self).expect("serialisable")
+    }
+}
+
+/// `[spectrum]`: spectra from files instead of DEM.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpectrumToml {
+    /// Ball-ball spectrum CSV (`energy_j,cumulative_fraction`), relative to the config file.
+    pub ball_ball_csv: Option<PathBuf>,
+    /// Ball-ball collisions per second above the table's first energy.
+    pub ball_ball_frequency_per_s: Option<f64>,
+    /// Ball-wall spectrum CSV.
+    pub ball_wall_csv: Option<PathBuf>,
+    /// Ball-wall collisions per second.
+    pub ball_wall_frequency_per_s: Option<f64>,
+    /// Shell-torque power of the mill (W), for the specific power P/M.
+    pub power_w: Option<f64>,
+    /// Sub-intervals per decade when refining the tables (0 = use the rows as bins).
+    #[serde(default)]
+    pub bins_per_decade: usize,
+}
+
+/// `[material]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialRefToml {
+    /// Material name.
+    pub name: String,
+    /// A material TOML file defining it (relative to the config file).
+    pub file: Option<PathBuf>,
+}
+
+/// `[holdup]`.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HoldupToml {
+    /// Powder filling U (fraction of the ball-bed pores filled).
+    pub powder_filling: Option<f64>,
+    /// Powder mass (kg).
+    pub mass_kg: Option<f64>,
+}
+
+fn d_young() -> f64 {
+    210.0
+}
+fn d_poisson() -> f64 {
+    0.3
+}
+
+/// `[capture]`: elastic properties of the grinding media for the capture model (M-42).
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaptureToml {
+    /// Young's modulus (GPa) of balls and liner (real steel: 210).
+    #[serde(default = "d_young")]
+    pub young_gpa: f64,
+    /// Poisson ratio (0.3).
+    #[serde(default = "d_poisson")]
+    pub poisson: f64,
+}
+
+impl Default for CaptureToml {
+    fn default() -> Self {
+        Self { young_gpa: d_young(), poisson: d_poisson() }
+    }
+}
+
+fn d_true() -> bool {
+    true
+}
+
+/// `[model]`: switches of the mechanistic model.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelToml {
+    /// Damage of survivors (M-14, M-41).
+    #[serde(default = "d_true")]
+    pub damage: bool,
+    /// Surface breakage (M-8).
+    #[serde(default = "d_true")]
+    pub surface_breakage: bool,
+    /// Surface-breakage fraction per capture; default `t_a / 100` of the material.
+    pub kappa: Option<f64>,
+}
+
+impl Default for ModelToml {
+    fn default() -> Self {
+        Self { damage: true, surface_breakage: true, kappa: None }
+    }
+}
+
+fn d_bins() -> usize {
+    10
+}
+
+/// `[numerics]`: the discretisation (absent keys keep the defaults of
+/// [`Discretisation`]).
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NumericsToml {
+    /// Spectrum bins per decade of collision energy (DEM spectra); default 10.
+    pub bins_per_decade: Option<usize>,
+    /// Energy-grid nodes per sigma.
+    pub nodes_per_sigma: Option<f64>,
+    /// Grid span below the median (sigmas).
+    pub sigmas_below: Option<f64>,
+    /// Grid span above the median (sigmas).
+    pub sigmas_above: Option<f64>,
+    /// t10 nodes of the breakage-function table.
+    pub t10_nodes: Option<usize>,
+    /// Relative tolerance of the time integration.
+    pub rtol: Option<f64>,
+    /// Absolute tolerance (mass fractions).
+    pub atol: Option<f64>,
+    /// Largest time step (s).
+    pub max_step_s: Option<f64>,
+}
+
+impl NumericsToml {
+    fn discretisation(&self) -> Discretisation {
+        let d = Discretisation::default();
+        Discretisation {
+            nodes_per_sigma: self.nodes_per_sigma.unwrap_or(d.nodes_per_sigma),
+            sigmas_below: self.sigmas_below.unwrap_or(d.sigmas_below),
+            sigmas_above: self.sigmas_above.unwrap_or(d.sigmas_above),
+            t10_nodes: self.t10_nodes.unwrap_or(d.t10_nodes),
+            rtol: self.rtol.unwrap_or(d.rtol),
+            atol: self.atol.unwrap_or(d.atol),
+            max_step_s: self.max_step_s.unwrap_or(d.max_step_s),
+        }
+    }
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimOutputToml {
+    /// Grinding times for the product size distributions (min).
+    pub times_min: Vec<f64>,
+}
+
+/// `[sweep]`: a grid of mill conditions and materials (Cartesian product). An absent list
+/// keeps the `[mill]` / `[material]` value.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepToml {
+    /// Speeds (fractions of critical).
+    pub speed_fraction: Option<Vec<f64>>,
+    /// Ball fillings J.
+    pub ball_filling: Option<Vec<f64>>,
+    /// Mill diameters (m); the length scales with the diameter.
+    pub diameter_m: Option<Vec<f64>>,
+    /// Ball sizes (mm).
+    pub ball_mm: Option<Vec<f64>>,
+    /// Liner profiles.
+    pub liner: Option<Vec<LinerToml>>,
+    /// Materials (names).
+    pub material: Option<Vec<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SimulateToml {
+    version: u32,
+    #[serde(default)]
+    mill: Option<MillToml>,
+    spectrum: Option<SpectrumToml>,
+    material: MaterialRefToml,
+    sieves: SievesToml,
+    feed: FeedToml,
+    holdup: HoldupToml,
+    #[serde(default)]
+    capture: CaptureToml,
+    #[serde(default)]
+    bed: Option<BedCompression>,
+    #[serde(default)]
+    model: ModelToml,
+    #[serde(default)]
+    numerics: NumericsToml,
+    output: SimOutputToml,
+    sweep: Option<SweepToml>,
+}
+
+/// Where the collision environment comes from.
+#[derive(Debug, Clone)]
+pub enum EnvironmentSource {
+    /// DEM of this mill.
+    Dem,
+    /// Tables from files (paths resolved against the config file's folder).
+    Tables {
+        /// `(csv, frequency)` of ball-ball collisions.
+        ball_ball: Option<(PathBuf, f64)>,
+        /// `(csv, frequency)` of ball-wall collisions.
+        ball_wall: Option<(PathBuf, f64)>,
+        /// Shell power (W), if known.
+        power_w: Option<f64>,
+        /// Refinement (sub-intervals per decade).
+        bins_per_decade: usize,
+    },
+}
+
+/// A validated `simulate` configuration (SI inside, except where a field's name says).
+#[derive(Debug, Clone)]
+pub struct SimulateConfig {
+    /// The file (or `<default>`).
+    pub path: PathBuf,
+    /// The mill.
+    pub mill: MillToml,
+    /// The source of the spectra.
+    pub environment: EnvironmentSource,
+    /// Material name.
+    pub material: String,
+    /// Material file, resolved.
+    pub material_file: Option<PathBuf>,
+    /// Sieve series.
+    pub sieves: SieveSeries,
+    /// Feed retained fractions (sink last).
+    pub feed: Vec<f64>,
+    /// Powder filling U, when the hold-up comes from the fillings.
+    pub powder_filling: Option<f64>,
+    /// Powder mass (kg), when given.
+    pub holdup_kg: Option<f64>,
+    /// Media elastic properties (Pa, -) for capture.
+    pub young_pa: f64,
+    /// Poisson ratio for capture.
+    pub poisson: f64,
+    /// Bed compression parameters (M-42).
+    pub bed: BedCompression,
+    /// Damage switch.
+    pub damage: bool,
+    /// Surface breakage switch.
+    pub surface_breakage: bool,
+    /// Surface-breakage fraction per capture (`None`: the material's `t_a / 100`).
+    pub kappa: Option<f64>,
+    /// Spectrum bins per decade.
+    pub bins_per_decade: usize,
+    /// Discretisation.
+    pub discretisation: Discretisation,
+    /// Output times (s).
+    pub times_s: Vec<f64>,
+    /// The sweep grid, if any.
+    pub sweep: Option<SweepToml>,
+    /// The configuration text (for reports).
+    pub text: String,
+}
+
+/// Reads and validates a `simulate` configuration file.
+pub fn read_simulate_config(path: &Path) -> Result<SimulateConfig, IoError> {
+    let text = read_text(path)?;
+    parse_simulate_config(path, &text)
+}
+
+/// Parses and validates a `simulate` configuration; relative file names are resolved against
+/// the folder of `path`.
+pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, IoError> {
+    let raw: SimulateToml = parse_toml(path, text)?;
+    check_version(path, raw.version)?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let resolve = |p: &PathBuf| if p.is_absolute() { p.clone() } else { base.join(p) };
+    let mill = raw.mill.clone().unwrap_or_default();
+    mill.validate(path, "mill")?;
+    let environment = match &raw.spectrum {
+        None => EnvironmentSource::Dem,
+        Some(s) => {
+            let pair = |csv: &Option<PathBuf>, f: Option<f64>, k: &str| -> Result<Option<(PathBuf, f64)>, IoError> {
+                match (csv, f) {
+                    (None, None) => Ok(None),
+                    (Some(c), Some(f)) if f.is_finite() && f >= 0.0 => Ok(Some((resolve(c), f))),
+                    (Some(_), Some(f)) => Err(key_err(
+                        path,
+                        &format!("spectrum.{k}_frequency_per_s"),
+                        format!("must be a frequency >= 0, got {f}"),
+                    )),
+                    (Some(_), None) => {
+                        Err(key_err(path, &format!("spectrum.{k}_frequency_per_s"), "is needed with the table"))
+                    }
+                    (None, Some(_)) => Err(key_err(path, &format!("spectrum.{k}_csv"), "is needed with the frequency")),
+                }
+            };
+            let ball_ball = pair(&s.ball_ball_csv, s.ball_ball_frequency_per_s, "ball_ball")?;
+            let ball_wall = pair(&s.ball_wall_csv, s.ball_wall_frequency_per_s, "ball_wall")?;
+            if ball_ball.is_none() && ball_wall.is_none() {
+                return Err(key_err(
+                    path,
+                    "spectrum",
+                    "give ball_ball_csv and/or ball_wall_csv with their frequencies",
+                ));
+            }
+            if let Some(p) = s.power_w
+                && !(p.is_finite() && p > 0.0)
+            {
+                return Err(key_err(path, "spectrum.power_w", format!("must be positive, got {p}")));
+            }
+            EnvironmentSource::Tables { ball_ball, ball_wall, power_w: s.power_w, bins_per_decade: s.bins_per_decade }
+        }
+    };
+    let sieves = raw.sieves.build(path, "sieves")?;
+    let feed = raw.feed.fractions(path, "feed", sieves.n_classes())?;
+    let (powder_filling, holdup_kg) = match (raw.holdup.powder_filling, raw.holdup.mass_kg) {
+        (Some(u), None) if u.is_finite() && u > 0.0 && u <= 3.0 => (Some(u), None),
+        (Some(u), None) => return Err(key_err(path, "holdup.powder_filling", format!("must lie in (0, 3], got {u}"))),
+        (None, Some(m)) if m.is_finite() && m > 0.0 => (None, Some(m)),
+        (None, Some(m)) => return Err(key_err(path, "holdup.mass_kg", format!("must be positive, got {m}"))),
+        _ => return Err(key_err(path, "holdup", "give either powder_filling or mass_kg")),
+    };
+    if !(raw.capture.young_gpa.is_finite() && raw.capture.young_gpa > 0.0) {
+        return Err(key_err(path, "capture.young_gpa", format!("must be positive, got {}", raw.capture.young_gpa)));
+    }
+    if !(raw.capture.poisson > -1.0 && raw.capture.poisson < 0.5) {
+        return Err(key_err(path, "capture.poisson", format!("must lie in (-1, 0.5), got {}", raw.capture.poisson)));
+    }
+    let bed = raw.bed.unwrap_or_default();
+    for (k, v) in [("bed.a_c", bed.a_c), ("bed.b_c", bed.b_c), ("bed.c", bed.c)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(key_err(path, k, format!("must be positive, got {v}")));
+        }
+    }
+    let d = raw.numerics.discretisation();
+    for (k, v) in [
+        ("numerics.nodes_per_sigma", d.nodes_per_sigma),
+        ("numerics.sigmas_below", d.sigmas_below),
+        ("numerics.sigmas_above", d.sigmas_above),
+        ("numerics.rtol", d.rtol),
+        ("numerics.atol", d.atol),
+        ("numerics.max_step_s", d.max_step_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(key_err(path, k, format!("must be positive, got {v}")));
+        }
+    }
+    if d.t10_nodes < 4 {
+        return Err(key_err(path, "numerics.t10_nodes", "must be at least 4"));
+    }
+    let bins_per_decade = raw.numerics.bins_per_decade.unwrap_or(d_bins());
+    if bins_per_decade == 0 {
+        return Err(key_err(path, "numerics.bins_per_decade", "must be at least 1"));
+    }
+    if raw.output.times_min.is_empty() {
+        return Err(key_err(path, "output.times_min", "give at least one time"));
+    }
+    for (k, &t) in raw.output.times_min.iter().enumerate() {
+        if !(t.is_finite() && t > 0.0) || (k > 0 && t <= raw.output.times_min[k - 1]) {
+            return Err(key_err(
+                path,
+                &format!("output.times_min[{k}]"),
+                format!("times must be positive and increasing, got {t}"),
+            ));
+        }
+    }
+    if let Some(k) = raw.model.kappa
+        && !(k.is_finite() && (0.0..=1.0).contains(&k))
+    {
+        return Err(key_err(path, "model.kappa", format!("must lie in [0, 1], got {k}")));
+    }
+    if let Some(sw) = &raw.sweep {
+        validate_sweep(path, sw)?;
+    }
+    Ok(SimulateConfig {
+        path: path.to_path_buf(),
+        mill,
+        environment,
+        material: raw.material.name.clone(),
+        material_file: raw.material.file.as_ref().map(resolve),
+        sieves,
+        feed,
+        powder_filling,
+        holdup_kg,
+        young_pa: raw.capture.young_gpa * 1e9,
+        poisson: raw.capture.poisson,
+        bed,
+        damage: raw.model.damage,
+        surface_breakage: raw.model.surface_breakage,
+        kappa: raw.model.kappa,
+        bins_per_decade,
+        discretisation: d,
+        times_s: raw.output.times_min.iter().map(|t| t * 60.0).collect(),
+        sweep: raw.sweep,
+        text: text.to_string(),
+    })
+}
+
+fn validate_sweep(path: &Path, sw: &SweepToml) -> Result<(), IoError> {
+    let check = |k: &str, v: &Option<Vec<f64>>, lo: f64, hi: f64| -> Result<(), IoError> {
+        if let Some(list) = v {
+            if list.is_empty() {
+                return Err(key_err(path, &format!("sweep.{k}"), "must not be empty"));
+            }
+            for (i, &x) in list.iter().enumerate() {
+                if !(x.is_finite() && x > lo && x < hi) {
+                    return Err(key_err(
+                        path,
+                        &format!("sweep.{k}[{i}]"),
+                        format!("must lie in ({lo}, {hi}), got {x}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    };
+    check("speed_fraction", &sw.speed_fraction, 0.0, 2.0)?;
+    check("ball_filling", &sw.ball_filling, 0.0, 0.6)?;
+    check("diameter_m", &sw.diameter_m, 0.0, 20.0)?;
+    check("ball_mm", &sw.ball_mm, 0.0, 200.0)?;
+    if sw.liner.as_ref().is_some_and(|l| l.is_empty()) {
+        return Err(key_err(path, "sweep.liner", "must not be empty"));
+    }
+    if sw.material.as_ref().is_some_and(|l| l.is_empty()) {
+        return Err(key_err(path, "sweep.material", "must not be empty"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_config_parses() {
+        let c = parse_simulate_config(Path::new("<default>"), DEFAULT_SIMULATE_TOML).unwrap();
+        assert_eq!(c.sieves.n_classes(), 14);
+        assert!((c.sieves.sizes()[13] - 75e-6).abs() < 1e-9, "{:?}", c.sieves.sizes());
+        assert_eq!(c.feed[3], 1.0);
+        assert_eq!(c.times_s.len(), 7);
+        assert!(matches!(c.environment, EnvironmentSource::Dem));
+        assert_eq!(c.mill, MillToml::default());
+        assert_eq!(c.powder_filling, Some(1.0));
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        let cases = [
+            (DEFAULT_SIMULATE_TOML.replace("speed_fraction = 0.68", "speed_fraction = -0.68"), "mill.speed_fraction"),
+            (DEFAULT_SIMULATE_TOML.replace("powder_filling = 1.0", "powder_filling = 0"), "holdup.powder_filling"),
+            (DEFAULT_SIMULATE_TOML.replace("monosize_class = 4", "monosize_class = 14"), "feed.monosize_class"),
+            (DEFAULT_SIMULATE_TOML.replace("times_min = [0.5, 1,", "times_min = [1, 0.5,"), "output.times_min[1]"),
+            (DEFAULT_SIMULATE_TOML.replace("ball_mm = 25.0", "ball_mm = 25.0\nballs_mm = 3"), "balls_mm"),
+            (DEFAULT_SIMULATE_TOML.replace("[output]", "[numerics]\nrtol = -1\n[output]"), "numerics.rtol"),
+        ];
+        for (text, key) in cases {
+            let e = parse_simulate_config(Path::new("c.toml"), &text).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("c.toml"), "{key}: {e}");
+        }
+    }
+
+    #[test]
+    fn spectrum_tables_resolve_relative_to_the_file() {
+        let text = DEFAULT_SIMULATE_TOML.replace(
+            "[material]",
+            "[spectrum]\nball_ball_csv = \"bb.csv\"\nball_ball_frequency_per_s = 100\n\n[material]",
+        );
+        let c = parse_simulate_config(Path::new("/data/run/c.toml"), &text).unwrap();
+        match c.environment {
+            EnvironmentSource::Tables { ball_ball: Some((p, f)), ball_wall: None, .. } => {
+                assert_eq!(p, Path::new("/data/run/bb.csv"));
+                assert_eq!(f, 100.0);
+            }
+            other => panic!("{other:?}"),
+        }
+        let bad = text.replace("ball_ball_frequency_per_s = 100\n", "");
+        let e = parse_simulate_config(Path::new("c.toml"), &bad).unwrap_err().to_string();
+        assert!(e.contains("spectrum.ball_ball_frequency_per_s"), "{e}");
+    }
+}
