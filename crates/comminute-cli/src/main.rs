@@ -38,6 +38,9 @@ enum Command {
     /// The main job: DEM of a mill -> collision spectra -> the mechanistic ball mill model of a
     /// material -> product size distributions, breakage rates, fits and an HTML report.
     Simulate(commands::simulate::SimulateArgs),
+    /// DEM + the mechanistic model over a grid of mill conditions and materials (`[sweep]`),
+    /// in parallel, with DEM spectra cached by mill; S1 against the scale-up relations.
+    Sweep(commands::sweep::SweepArgs),
     /// Breakage characterisation of a built-in material on an embedded default (its t-family,
     /// strength per size class and breakage matrix).
     Run(commands::run::RunArgs),
@@ -91,6 +94,7 @@ fn main() -> ExitCode {
     let global = Global { materials: cli.materials, json: cli.json };
     let result = match cli.command {
         Command::Simulate(a) => commands::simulate::run(&global, &a),
+        Command::Sweep(a) => commands::sweep::run(&global, &a),
         Command::Run(a) => commands::run::run(&global, &a),
         Command::Materials { command } => commands::materials::run(&global, &command),
         Command::Breakage { command } => commands::breakage::run(&global, &command),

@@ -389,7 +389,11 @@ fn simulate_from_spectrum_tables_writes_the_report_and_a_pbm_export() {
     let k = v["k_per_min"].as_array().unwrap();
     assert_eq!(k.len(), 13);
     assert!(k.iter().all(|r| r["k_per_min"].as_f64().unwrap() > 0.0));
-    assert!(v["S1_per_min"].as_f64().unwrap() > 0.0);
+    // S1 is the rate at 1 mm: between the rates of the classes either side of 1 mm.
+    let s1 = v["S1_per_min"].as_f64().unwrap();
+    let (k6, k7) = (k[5]["k_per_min"].as_f64().unwrap(), k[6]["k_per_min"].as_f64().unwrap());
+    assert!(k[5]["size_mm"].as_f64().unwrap() > 1.0 && k[6]["size_mm"].as_f64().unwrap() < 1.0);
+    assert!(s1 > k6.min(k7) && s1 < k6.max(k7), "{s1} {k6} {k7}");
     let p80 = v["p80_um"].as_array().unwrap();
     assert_eq!(p80.len(), 8);
     let first = p80[0]["p80_um"].as_f64().unwrap();
@@ -438,4 +442,44 @@ fn simulate_bad_config_names_the_key() {
     let err = fails(&["simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(err.contains("holdup.powder_filling") && err.contains("bad.toml"), "{err}");
     assert!(!out.exists(), "nothing written on a bad config");
+}
+
+#[test]
+fn sweep_runs_each_mill_once_and_reuses_the_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("sweep.toml");
+    let text = std::fs::read_to_string(examples().join("sweep-speed-filling.toml"))
+        .unwrap()
+        .replace(
+            "warmup_revolutions = 1.5\nmeasure_revolutions = 2.0",
+            "settle_s = 0.05\nwarmup_revolutions = 0.05\nmeasure_revolutions = 0.12",
+        )
+        .replace(
+            "speed_fraction = [0.55, 0.68, 0.80]\nball_filling = [0.20, 0.30, 0.40]",
+            "speed_fraction = [0.60, 0.75]",
+        );
+    std::fs::write(&cfg, text).unwrap();
+    let out = dir.path().join("o");
+    let args = ["sweep", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let v = ok_json(&args);
+    // Two speeds and the reference (0.68): three DEM runs for four grid points.
+    assert_eq!(v["dem_runs"].as_u64(), Some(3), "{v}");
+    let pts = v["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 4);
+    for p in pts {
+        assert_eq!(p["k_per_min"].as_array().unwrap().len(), 13);
+        // The scale-up prediction of a speed change alone, M-27 over M-27 at 0.68.
+        let phi = p["mill"]["speed_fraction"].as_f64().unwrap();
+        let austin = |x: f64| (x - 0.1) / (1.0 + (15.7 * (x - 0.94)).exp());
+        let r = p["scaleup_ratio"]["austin"].as_f64().unwrap();
+        assert!((r - austin(phi) / austin(0.68)).abs() < 1e-12, "{r}");
+    }
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5);
+    assert!(csv.lines().next().unwrap().contains("S1_ratio,austin_S1_ratio,austin_ratio"));
+    // Again: every spectrum comes from the cache.
+    let v2 = ok_json(&args);
+    assert_eq!(v2["dem_runs"].as_u64(), Some(0), "{v2}");
+    assert_eq!(v2["dem_cached"].as_u64(), Some(3));
+    assert_eq!(v2["points"][0]["k_per_min"], v["points"][0]["k_per_min"], "cached spectra give the same rates");
 }

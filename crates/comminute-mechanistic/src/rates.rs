@@ -3,7 +3,9 @@
 //! Austin selection function (M-18) fitted to them, and the effective breakage function, so
 //! that the rates feed the population-balance mills (`comminute pbm continuous | circuit`).
 
-use comminute_breakage::fit::common::{ParamEstimate, estimates, least_squares_multistart, physical_stats, r_squared};
+use comminute_breakage::fit::common::{
+    ParamEstimate, estimates, exp_pos, least_squares_multistart, logistic, logit, physical_stats, r_squared,
+};
 use comminute_core::CoreError;
 use comminute_pbm::backcalc::{M19_MAX_TIME_S, M19_MIN_REMAINING, first_order_rate};
 use comminute_pbm::selection::Austin;
@@ -146,6 +148,10 @@ pub struct AustinRateFit {
     pub size_of_max_mm: Option<f64>,
     /// Points used (positive rates).
     pub n: usize,
+    /// `mu` or `Lambda` ended at a bound of the fit (`mu` in `[d_min / 2, 10 d_max]`, `Lambda`
+    /// in `[0.5, 10]`): the rates show no maximum and the nipping term is not identified; the
+    /// bounded parameter then has no standard error.
+    pub at_bound: bool,
 }
 
 impl AustinRateFit {
@@ -156,8 +162,9 @@ impl AustinRateFit {
 }
 
 /// Least-squares fit of M-18, `k = S1 (d / 1 mm)^a / (1 + (d / mu)^Lambda)`, to `ln k` over
-/// the positive rates (`d_m` in m, `rate_per_s` in 1/s). Needs at least 5 positive rates;
-/// standard errors are the linearised ones of the fit layer.
+/// the positive rates (`d_m` in m, `rate_per_s` in 1/s), with `mu` kept within
+/// `[d_min / 2, 10 d_max]` and `Lambda` within `[0.5, 10]` (see [`AustinRateFit::at_bound`]).
+/// Needs at least 5 positive rates; standard errors are the linearised ones of the fit layer.
 pub fn fit_austin_rates(d_m: &[f64], rate_per_s: &[f64]) -> Result<AustinRateFit> {
     if d_m.len() != rate_per_s.len() {
         return Err(CoreError::LengthMismatch {
@@ -181,7 +188,20 @@ pub fn fit_austin_rates(d_m: &[f64], rate_per_s: &[f64]) -> Result<AustinRateFit
         .into());
     }
     let model_ln = |th: &[f64], d: f64| th[0].ln() + th[1] * d.ln() - (1.0 + (d / th[2]).powf(th[3])).ln();
-    let to_phys = |u: &[f64]| vec![u[0].exp(), u[1], u[2].exp(), u[3].exp()];
+    let d_lo = pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let d_hi = pts.iter().map(|p| p.0).fold(0.0, f64::max);
+    // Bounded parameters: mu in [d_min / 2, 10 d_max] (outside it the nipping term is not
+    // identifiable from the data), Lambda in [0.5, 10].
+    let (mu_lo, mu_hi) = (0.5 * d_lo, 10.0 * d_hi);
+    let (lam_lo, lam_hi) = (0.5, 10.0);
+    let to_phys = |u: &[f64]| {
+        vec![
+            exp_pos(u[0]),
+            u[1],
+            mu_lo * (mu_hi / mu_lo).powf(logistic(u[2])),
+            lam_lo + (lam_hi - lam_lo) * logistic(u[3]),
+        ]
+    };
     let resid_u = |u: &[f64]| {
         let th = to_phys(u);
         pts.iter().map(|&(d, y)| model_ln(&th, d) - y).collect::<Vec<f64>>()
@@ -192,18 +212,24 @@ pub fn fit_austin_rates(d_m: &[f64], rate_per_s: &[f64]) -> Result<AustinRateFit
     for &a in &[0.5, 1.0, 1.5] {
         for &lam in &[1.5, 2.5, 4.0] {
             for &mu_f in &[1.0, 2.0, 4.0] {
-                let mu = kmax_d * mu_f;
+                let mu = (kmax_d * mu_f).clamp(mu_lo * 1.01, mu_hi * 0.99);
                 let s1 = kmax_y.exp() * (1.0 + (kmax_d / mu).powf(lam)) / kmax_d.powf(a);
-                starts.push(vec![s1.ln(), a, mu.ln(), f64::ln(lam)]);
+                starts.push(vec![
+                    s1.ln(),
+                    a,
+                    logit((mu / mu_lo).ln() / (mu_hi / mu_lo).ln()),
+                    logit((lam - lam_lo) / (lam_hi - lam_lo)),
+                ]);
             }
         }
     }
     let sol = least_squares_multistart(&starts, &resid_u, None)?;
-    let d_lo = pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
-    let d_hi = pts.iter().map(|p| p.0).fold(0.0, f64::max);
     let th = to_phys(&sol.x);
+    let at_bound = |v: f64, lo: f64, hi: f64| v <= lo * 1.001 || v >= hi * 0.999;
+    let mu_bound = at_bound(th[2], mu_lo, mu_hi);
+    let lam_bound = at_bound(th[3], lam_lo, lam_hi);
     let resid_phys = |t: &[f64]| pts.iter().map(|&(d, y)| model_ln(t, d) - y).collect::<Vec<f64>>();
-    let stats = physical_stats(&th, &[true; 4], &resid_phys);
+    let stats = physical_stats(&th, &[true, true, !mu_bound, !lam_bound], &resid_phys);
     let est = estimates(&th, &stats);
     let ys: Vec<f64> = pts.iter().map(|p| p.1).collect();
     let austin = Austin::new(th[0] / 60.0, th[1], th[2] * 1e-3, th[3]).map_err(MechError::from)?;
@@ -215,6 +241,7 @@ pub fn fit_austin_rates(d_m: &[f64], rate_per_s: &[f64]) -> Result<AustinRateFit
         r2_ln: r_squared(stats.ssr, &ys),
         size_of_max_mm: austin.size_of_maximum().map(|d| d * 1e3).filter(|&d| d >= d_lo && d <= d_hi),
         n: pts.len(),
+        at_bound: mu_bound || lam_bound,
     })
 }
 

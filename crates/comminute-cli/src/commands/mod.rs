@@ -11,3 +11,4 @@ pub mod run;
 pub mod scaleup;
 pub mod simulate;
 pub mod simulate_report;
+pub mod sweep;

@@ -292,10 +292,22 @@ pub fn austin_json(a: &std::result::Result<AustinRateFit, String>) -> serde_json
     match a {
         Ok(f) => json!({
             "S1_per_min": est(&f.s1_per_min), "a": est(&f.a), "mu_mm": est(&f.mu_mm), "Lambda": est(&f.lambda),
-            "r2_ln_k": f.r2_ln, "size_of_max_mm": f.size_of_max_mm, "points": f.n,
+            "r2_ln_k": f.r2_ln, "size_of_max_mm": f.size_of_max_mm, "points": f.n, "at_bound": f.at_bound,
         }),
         Err(e) => json!({"error": e}),
     }
+}
+
+/// The rate at 1 mm (1/min): log-linear interpolation between the class rates (the textbook
+/// `S1`; `None` when 1 mm is outside the classes).
+pub fn k_at_1mm(rates: &[ClassRate]) -> Option<f64> {
+    let pts: Vec<(f64, f64)> =
+        rates.iter().filter(|r| r.rate_per_s > 0.0).map(|r| (r.size_m.ln(), (r.rate_per_s * 60.0).ln())).collect();
+    let x = 1e-3f64.ln();
+    pts.windows(2).find(|w| (w[0].0 - x) * (w[1].0 - x) <= 0.0).map(|w| {
+        let t = (x - w[0].0) / (w[1].0 - w[0].0);
+        (w[0].1 + t * (w[1].1 - w[0].1)).exp()
+    })
 }
 
 /// Size of the largest rate among the classes (m).
@@ -367,11 +379,13 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
     }
     match &mech.austin {
         Ok(f) => s.push_str(&format!(
-            "Austin fit: S1 = {} /min, a = {}, mu = {} mm, Lambda = {}\n",
+            "S1 (rate at 1 mm) = {} /min; Austin fit: S1 = {} /min, a = {}, mu = {} mm, Lambda = {}{}\n",
+            k_at_1mm(&mech.rates).map_or("n/a".into(), num),
             num(f.s1_per_min.value),
             num(f.a.value),
             num(f.mu_mm.value),
-            num(f.lambda.value)
+            num(f.lambda.value),
+            if f.at_bound { " (mu or Lambda at a bound: no maximum in the size range)" } else { "" }
         )),
         Err(e) => s.push_str(&format!("Austin fit failed: {e}\n")),
     }

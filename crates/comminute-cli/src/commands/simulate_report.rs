@@ -52,7 +52,8 @@ pub fn write_outputs(
     let holdup = mech.model.holdup_kg();
     let times_min: Vec<f64> = mech.batch.times_s.iter().map(|t| t / 60.0).collect();
     let specific_power_kw_t = power_w.map(|p| p / holdup); // W/kg = kW/t
-    let s1 = mech.austin.as_ref().ok().map(|f| f.s1_per_min.value);
+    // S1: the rate at 1 mm (the Austin fit's S1, without the nipping term, is in "austin").
+    let s1 = super::simulate::k_at_1mm(&mech.rates);
 
     // ---- summary.json
     let summary = json!({
@@ -272,7 +273,7 @@ pub fn write_outputs(
         ));
     }
     let headline = format!(
-        "{} in the {} m mill: S1 = {} /min, largest rate {} /min at {} mm, P80 after {} min = {} um, P/M = {} kW/t.",
+        "{} in the {} m mill: S1 (rate at 1 mm) = {} /min, largest rate {} /min at {} mm, P80 after {} min = {} um, P/M = {} kW/t.",
         mat.name,
         cfg.mill.diameter_m,
         opt(s1, 1.0),
