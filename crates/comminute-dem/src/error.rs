@@ -22,6 +22,9 @@ pub enum DemError {
     /// An observer of the run (e.g. a snapshot writer) failed.
     #[error("output failed: {0}")]
     Observer(String),
+    /// The thread pool could not be built.
+    #[error("threads: {0}")]
+    Threads(String),
     /// Balls could not be inserted.
     #[error("insertion failed: {0}")]
     Insertion(String),

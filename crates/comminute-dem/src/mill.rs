@@ -71,6 +71,8 @@ pub struct MillSpec {
     pub measure_revolutions: f64,
     /// Spectrum cut-off (J).
     pub cutoff_j: f64,
+    /// Threads of the force computation (results do not depend on it).
+    pub threads: usize,
 }
 
 impl Default for MillSpec {
@@ -94,6 +96,7 @@ impl Default for MillSpec {
             warmup_revolutions: 2.0,
             measure_revolutions: 3.0,
             cutoff_j: 1e-4,
+            threads: 1,
         }
     }
 }
@@ -201,6 +204,7 @@ impl MillSpec {
             self.rolling,
         )?;
         let mut w = World::new(self.time_step(), bb, bw);
+        w.set_threads(self.threads)?;
         w.drum = Some(DrumState { drum: self.drum()?, theta: 0.0, omega: 0.0 });
         let n = self.ball_count();
         let d = self.ball_diameter_m;
@@ -268,45 +272,47 @@ pub fn run_mill_observed(
     let warm_steps = (spec.warmup_revolutions * rev_s / dt).ceil() as u64;
     let measure_steps = (spec.measure_revolutions * rev_s / dt).ceil() as u64;
     let total = settle_steps + warm_steps + measure_steps;
-    let report_every = (total / 200).max(1);
+    // Steps are taken in chunks (the thread pool is entered once per chunk).
+    const CHUNK: u64 = 128;
     let mut done = 0u64;
-    let mut tick = |done: &mut u64| {
-        *done += 1;
-        if (*done).is_multiple_of(report_every) {
+    let mut advance = |w: &mut World, n: u64, done: &mut u64| -> Result<()> {
+        let mut left = n;
+        while left > 0 {
+            let k = left.min(CHUNK);
+            w.run(k)?;
+            left -= k;
+            *done += k;
             progress(*done as f64 / total as f64);
         }
+        Ok(())
     };
-    for _ in 0..settle_steps {
-        w.step()?;
-        tick(&mut done);
-    }
+    advance(&mut w, settle_steps, &mut done)?;
     if let Some(d) = &mut w.drum {
         d.omega = omega;
     }
     let t_timed = Instant::now();
     let steps_timed_start = w.steps;
-    for _ in 0..warm_steps {
-        w.step()?;
-        tick(&mut done);
-    }
+    advance(&mut w, warm_steps, &mut done)?;
     w.take_events();
     w.reset_totals();
     w.shell_histogram = Some(AngularHistogram::new(360)?);
     let window_start = w.time;
     let e_start = w.kinetic_energy() + w.potential_energy();
     let mut events: Vec<CollisionEvent> = Vec::new();
+    // Snapshots after every `every` steps of the window (and at its start).
     let snap_every = snapshot.as_ref().map(|(s, _)| ((s / dt).round() as u64).max(1));
-    for k in 0..measure_steps {
-        w.step()?;
-        tick(&mut done);
+    let mut k = 0u64;
+    while k < measure_steps {
         if let (Some(every), Some((_, f))) = (snap_every, snapshot.as_mut())
             && k.is_multiple_of(every)
         {
             f(&w)?;
         }
-        if k.is_multiple_of(1024) {
-            events.extend(w.take_events().into_iter().filter(|e| e.e_normal_j >= spec.cutoff_j * 1e-3));
-        }
+        let to_snap = snap_every.map_or(CHUNK, |e| e - k % e);
+        let n = CHUNK.min(to_snap).min(measure_steps - k);
+        advance(&mut w, n, &mut done)?;
+        k += n;
+        events.extend(w.take_events().into_iter().filter(|e| e.e_normal_j >= spec.cutoff_j * 1e-3));
     }
     events.extend(w.take_events());
     let wall_s = t_timed.elapsed().as_secs_f64();
@@ -346,7 +352,7 @@ pub fn run_mill_observed(
         toe_shoulder_deg: toe_shoulder,
         spectrum,
         rolling_model: spec.rolling.name().to_string(),
-        threads: 1,
+        threads: w.threads(),
         events,
     })
 }

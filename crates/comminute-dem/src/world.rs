@@ -10,6 +10,7 @@
 //! compare them with the kinetic energy actually lost).
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force};
 use crate::error::{DemError, Result};
@@ -71,6 +72,38 @@ struct WallSlot {
 }
 
 const FREE: u32 = u32::MAX;
+
+/// What one ball-ball pair gives in a force evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+struct PairOut {
+    force_i: DVec3,
+    torque_i: DVec3,
+    torque_j: DVec3,
+    e_n: f64,
+    e_t: f64,
+    touching: bool,
+    /// The contact ended this step (its event is logged, and the contact closed, in the
+    /// sequential sum).
+    ended: bool,
+}
+
+/// What the walls give one particle in a force evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+struct WallOut {
+    force: DVec3,
+    torque: DVec3,
+    drum_torque: f64,
+    wall_work: f64,
+    e_n: f64,
+    e_t: f64,
+    contacts: u32,
+    /// Slots whose contact ended this step (logged and freed in the sequential sum).
+    ended: u8,
+    /// Slots whose wall is no longer touched (freed in the sequential sum).
+    freed: u8,
+    angles: [f64; MAX_WALL_CONTACTS],
+    n_angles: u8,
+}
 
 impl Default for WallSlot {
     fn default() -> Self {
@@ -164,7 +197,9 @@ pub struct World {
     /// Contact density of balls on the shell and lifters by angle from the bottom (per step),
     /// when enabled.
     pub shell_histogram: Option<crate::spectrum::AngularHistogram>,
-    scratch: WallContacts,
+    pair_out: Vec<PairOut>,
+    wall_out: Vec<WallOut>,
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
 
 impl World {
@@ -199,7 +234,9 @@ impl World {
             totals: Totals::default(),
             rebuilds: 0,
             shell_histogram: None,
-            scratch: WallContacts::default(),
+            pair_out: Vec::new(),
+            wall_out: Vec::new(),
+            pool: None,
         }
     }
 
@@ -321,45 +358,87 @@ impl World {
         self.rebuilds += 1;
     }
 
+    /// Sets the number of threads of the force computation (1 = this thread only). Results do
+    /// not depend on it: contacts are evaluated independently and summed in a fixed order.
+    pub fn set_threads(&mut self, threads: usize) -> Result<()> {
+        self.pool = if threads <= 1 {
+            None
+        } else {
+            Some(std::sync::Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| DemError::Threads(format!("thread pool of {threads} threads: {e}")))?,
+            ))
+        };
+        Ok(())
+    }
+
+    /// Threads of the force computation.
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+    }
+
+    /// Forces, in parallel when the world has a thread pool (this runs inside it: see
+    /// [`World::run`]).
     fn compute_forces(&mut self) {
+        let parallel = self.pool.is_some();
+        self.forces(parallel);
+    }
+
+    /// Gravity, ball-ball and ball-wall forces. Each contact is evaluated on its own (in
+    /// parallel when `parallel`), then the results are summed on the particles in pair order
+    /// and particle order, so that the outcome does not depend on the number of threads.
+    fn forces(&mut self, parallel: bool) {
         let n = self.len();
         let dt = self.dt;
         let t = self.time;
-        for i in 0..n {
-            self.force[i] = self.gravity * self.mass[i];
-            self.torque[i] = DVec3::ZERO;
-        }
-        let mut e_n = 0.0;
-        let mut e_t = 0.0;
-        let mut pair_contacts = 0u64;
-        for (k, &(i, j)) in self.pairs.iter().enumerate() {
+        let World {
+            pos,
+            vel,
+            omega,
+            vel_pred,
+            omega_pred,
+            radius,
+            mass,
+            pairs,
+            pair_contacts,
+            ball_ball,
+            ball_wall,
+            drum,
+            planes,
+            wall_slots,
+            pair_out,
+            wall_out,
+            shell_histogram,
+            ..
+        } = self;
+        let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
+            (&*pos, &*vel, &*omega, &*vel_pred, &*omega_pred, &*radius, &*mass);
+        let (ball_ball, ball_wall, drum, planes) = (&*ball_ball, &*ball_wall, &*drum, &*planes);
+        // Ball-ball pairs.
+        let pair = |(&(i, j), c): (&Pair, &mut Contact)| -> PairOut {
             let (iu, ju) = (i as usize, j as usize);
-            let d = self.pos[iu] - self.pos[ju];
+            let d = pos[iu] - pos[ju];
             let dist2 = d.length_squared();
-            let reach = self.radius[iu] + self.radius[ju];
-            let c = &mut self.pair_contacts[k];
+            let reach = radius[iu] + radius[ju];
             if dist2 >= reach * reach {
-                if c.active {
-                    self.events.push(c.event(CollisionKind::BallBall, i, j, t));
-                    c.active = false;
-                }
                 c.tau_i = DVec3::ZERO;
                 c.tau_j = DVec3::ZERO;
-                continue;
+                return PairOut { ended: c.active, ..PairOut::default() };
             }
             let dist = dist2.sqrt();
             let nrm = d / dist;
             let overlap = reach - dist;
-            let (ri, rj) = (self.radius[iu], self.radius[ju]);
+            let (ri, rj) = (radius[iu], radius[ju]);
             let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
-            let v_rel =
-                (self.vel[iu] + self.omega[iu].cross(-ai * nrm)) - (self.vel[ju] + self.omega[ju].cross(aj * nrm));
-            let v_pred = (self.vel_pred[iu] + self.omega_pred[iu].cross(-ai * nrm))
-                - (self.vel_pred[ju] + self.omega_pred[ju].cross(aj * nrm));
+            let v_rel = (vel[iu] + omega[iu].cross(-ai * nrm)) - (vel[ju] + omega[ju].cross(aj * nrm));
+            let v_pred =
+                (vel_pred[iu] + omega_pred[iu].cross(-ai * nrm)) - (vel_pred[ju] + omega_pred[ju].cross(aj * nrm));
             if !c.active {
                 c.begin(t, -v_rel.dot(nrm));
             }
-            let (mi, mj) = (self.mass[iu], self.mass[ju]);
+            let (mi, mj) = (mass[iu], mass[ju]);
             let g = ContactGeometry {
                 overlap,
                 normal: nrm,
@@ -368,36 +447,42 @@ impl World {
                 radius_i: ri,
                 radius_j: rj,
                 v_rel,
-                omega_i: self.omega[iu],
-                omega_j: self.omega[ju],
+                omega_i: omega[iu],
+                omega_j: omega[ju],
             };
-            let mut f = contact_force(&g, &self.ball_ball, &mut c.history, dt);
+            let mut f = contact_force(&g, ball_ball, &mut c.history, dt);
             end_of_step_powers(&mut f, nrm, v_rel, v_pred);
             c.accumulate(&f, overlap, dt);
             c.tau_i = f.rolling_torque_i;
             c.tau_j = f.rolling_torque_j;
-            e_n += f.power_normal_w * dt;
-            e_t += f.power_tangential_w * dt;
-            pair_contacts += 1;
-            self.force[iu] += f.force_i;
-            self.force[ju] -= f.force_i;
-            self.torque[iu] += f.torque_i;
-            self.torque[ju] += f.torque_j;
+            PairOut {
+                force_i: f.force_i,
+                torque_i: f.torque_i,
+                torque_j: f.torque_j,
+                e_n: f.power_normal_w * dt,
+                e_t: f.power_tangential_w * dt,
+                touching: true,
+                ended: false,
+            }
+        };
+        if parallel {
+            pairs.par_iter().zip(pair_contacts.par_iter_mut()).with_min_len(256).map(pair).collect_into_vec(pair_out);
+        } else {
+            pair_out.clear();
+            pair_out.extend(pairs.iter().zip(pair_contacts.iter_mut()).map(pair));
         }
-        // Walls.
-        let mut drum_torque = 0.0;
-        let mut wall_work = 0.0;
-        let mut wall_contacts = 0u64;
-        for i in 0..n {
-            let mut contacts = std::mem::take(&mut self.scratch);
+        // Walls, one particle at a time.
+        let histogram = shell_histogram.is_some();
+        let couple = ball_wall.rolling == RollingModel::Liggghts;
+        let wall = |contacts: &mut WallContacts, (i, slots): (usize, &mut [WallSlot; MAX_WALL_CONTACTS])| -> WallOut {
+            let mut out = WallOut::default();
             contacts.clear();
-            if let Some(ds) = &self.drum {
-                ds.drum.contacts(self.pos[i], self.radius[i], ds.theta, ds.omega, &mut contacts);
+            if let Some(ds) = drum {
+                ds.drum.contacts(pos[i], radius[i], ds.theta, ds.omega, contacts);
             }
-            for (pk, plane) in self.planes.iter().enumerate() {
-                plane.contacts(self.pos[i], self.radius[i], 1000 + pk as u32, &mut contacts);
+            for (pk, plane) in planes.iter().enumerate() {
+                plane.contacts(pos[i], radius[i], 1000 + pk as u32, contacts);
             }
-            let slots = &mut self.wall_slots[i];
             let mut seen = [false; MAX_WALL_CONTACTS];
             for wc in contacts.iter() {
                 let slot = match slots.iter().position(|s| s.wall_id == wc.wall_id) {
@@ -412,13 +497,13 @@ impl World {
                     },
                 };
                 seen[slot] = true;
-                let ri = self.radius[i];
+                let ri = radius[i];
                 let nrm = wc.normal;
                 let a = ri - 0.5 * wc.overlap_m;
-                let v_rel = self.vel[i] + self.omega[i].cross(-a * nrm) - wc.wall_velocity;
-                let v_pred = self.vel_pred[i] + self.omega_pred[i].cross(-a * nrm) - wc.wall_velocity;
+                let v_rel = vel[i] + omega[i].cross(-a * nrm) - wc.wall_velocity;
+                let v_pred = vel_pred[i] + omega_pred[i].cross(-a * nrm) - wc.wall_velocity;
                 let is_drum = wc.wall_id < 1000;
-                let wall_omega = match (&self.drum, is_drum) {
+                let wall_omega = match (drum, is_drum) {
                     (Some(ds), true) => DVec3::new(0.0, ds.omega, 0.0),
                     _ => DVec3::ZERO,
                 };
@@ -430,57 +515,119 @@ impl World {
                     overlap: wc.overlap_m,
                     normal: nrm,
                     r_eff: ri,
-                    m_eff: self.mass[i],
+                    m_eff: mass[i],
                     radius_i: ri,
                     radius_j: f64::INFINITY,
                     v_rel,
-                    omega_i: self.omega[i],
+                    omega_i: omega[i],
                     // LIGGGHTS' cdt takes omega_i itself at a wall; EDEM's torque uses omega_i
                     // alone in any case. The power is recomputed below with the wall's rotation.
                     omega_j: DVec3::ZERO,
                 };
-                let mut f = contact_force(&g, &self.ball_wall, &mut c.history, dt);
+                let mut f = contact_force(&g, ball_wall, &mut c.history, dt);
                 // LIGGGHTS' couple: the shell takes the reaction and the dissipation is the power
                 // of the pair, -tau . (omega_i - Omega). EDEM: no reaction, -tau . omega_i.
-                let couple = self.ball_wall.rolling == RollingModel::Liggghts;
                 end_of_step_powers(&mut f, nrm, v_rel, v_pred);
                 c.accumulate(&f, wc.overlap_m, dt);
                 c.tau_i = f.rolling_torque_i;
                 c.tau_j = DVec3::ZERO;
                 c.wall_spin = if couple { wall_omega } else { DVec3::ZERO };
-                e_n += f.power_normal_w * dt;
-                e_t += f.power_tangential_w * dt;
-                wall_contacts += 1;
-                self.force[i] += f.force_i;
-                self.torque[i] += f.torque_i;
+                out.e_n += f.power_normal_w * dt;
+                out.e_t += f.power_tangential_w * dt;
+                out.contacts += 1;
+                out.force += f.force_i;
+                out.torque += f.torque_i;
                 if is_drum {
                     // The wall feels -F at the contact point c_i - (R_i - delta/2) n and the
                     // reaction of the rolling torque.
-                    drum_torque += axial_torque(self.pos[i] - a * nrm, -f.force_i) + f.rolling_torque_j.y;
-                    wall_work += (f.force_i.dot(wc.wall_velocity) - f.rolling_torque_j.dot(wall_omega)) * dt;
-                    if wc.wall_id != WALL_END_Y0
+                    out.drum_torque += axial_torque(pos[i] - a * nrm, -f.force_i) + f.rolling_torque_j.y;
+                    out.wall_work += (f.force_i.dot(wc.wall_velocity) - f.rolling_torque_j.dot(wall_omega)) * dt;
+                    if histogram
+                        && wc.wall_id != WALL_END_Y0
                         && wc.wall_id != WALL_END_YL
-                        && let (Some(hist), Some(ds)) = (&mut self.shell_histogram, &self.drum)
+                        && let Some(ds) = drum
+                        && (out.n_angles as usize) < MAX_WALL_CONTACTS
                     {
                         let p = wc.contact_point;
-                        hist.add(angle_from_bottom([p.x, p.y, p.z], ds.omega.signum()), 1.0);
+                        out.angles[out.n_angles as usize] = angle_from_bottom([p.x, p.y, p.z], ds.omega.signum());
+                        out.n_angles += 1;
                     }
                 }
             }
             for s in 0..MAX_WALL_CONTACTS {
                 if slots[s].wall_id != FREE && !seen[s] {
+                    out.freed |= 1 << s;
                     if slots[s].contact.active {
-                        self.events.push(slots[s].contact.event(
-                            CollisionKind::BallWall,
-                            i as u32,
-                            slots[s].wall_id,
-                            t,
-                        ));
+                        out.ended |= 1 << s;
                     }
-                    slots[s] = WallSlot::default();
                 }
             }
-            self.scratch = contacts;
+            out
+        };
+        if parallel {
+            wall_slots
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(64)
+                .map_init(WallContacts::default, wall)
+                .collect_into_vec(wall_out);
+        } else {
+            let mut scratch = WallContacts::default();
+            wall_out.clear();
+            wall_out.extend(wall_slots.iter_mut().enumerate().map(|x| wall(&mut scratch, x)));
+        }
+        // Sums in a fixed order.
+        for i in 0..n {
+            self.force[i] = self.gravity * self.mass[i];
+            self.torque[i] = DVec3::ZERO;
+        }
+        let (mut e_n, mut e_t) = (0.0, 0.0);
+        let mut pair_contacts = 0u64;
+        for (k, o) in self.pair_out.iter().enumerate() {
+            if o.ended {
+                let (i, j) = self.pairs[k];
+                let c = &mut self.pair_contacts[k];
+                self.events.push(c.event(CollisionKind::BallBall, i, j, t));
+                c.active = false;
+            }
+            if o.touching {
+                let (iu, ju) = (self.pairs[k].0 as usize, self.pairs[k].1 as usize);
+                e_n += o.e_n;
+                e_t += o.e_t;
+                pair_contacts += 1;
+                self.force[iu] += o.force_i;
+                self.force[ju] -= o.force_i;
+                self.torque[iu] += o.torque_i;
+                self.torque[ju] += o.torque_j;
+            }
+        }
+        let mut drum_torque = 0.0;
+        let mut wall_work = 0.0;
+        let mut wall_contacts = 0u64;
+        for (i, o) in self.wall_out.iter().enumerate() {
+            self.force[i] += o.force;
+            self.torque[i] += o.torque;
+            e_n += o.e_n;
+            e_t += o.e_t;
+            drum_torque += o.drum_torque;
+            wall_work += o.wall_work;
+            wall_contacts += u64::from(o.contacts);
+            if o.freed != 0 {
+                let slots = &mut self.wall_slots[i];
+                for (sl, slot) in slots.iter_mut().enumerate() {
+                    if o.ended & (1 << sl) != 0 {
+                        self.events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
+                    }
+                    if o.freed & (1 << sl) != 0 {
+                        *slot = WallSlot::default();
+                    }
+                }
+            }
+            if let Some(h) = &mut self.shell_histogram {
+                for &a in &o.angles[..o.n_angles as usize] {
+                    h.add(a, 1.0);
+                }
+            }
         }
         let tot = &mut self.totals;
         tot.drum_torque_integral += drum_torque * dt;
@@ -495,6 +642,26 @@ impl World {
 
     /// Advances one time step.
     pub fn step(&mut self) -> Result<()> {
+        self.run(1)
+    }
+
+    /// Advances `n` steps (inside the world's thread pool, when it has one: entering the pool
+    /// costs a hand-over between threads, so advance many steps per call).
+    pub fn run(&mut self, n: u64) -> Result<()> {
+        match self.pool.clone() {
+            Some(pool) => pool.install(|| self.run_here(n)),
+            None => self.run_here(n),
+        }
+    }
+
+    fn run_here(&mut self, n: u64) -> Result<()> {
+        for _ in 0..n {
+            self.step_here()?;
+        }
+        Ok(())
+    }
+
+    fn step_here(&mut self) -> Result<()> {
         let n = self.len();
         let h = 0.5 * self.dt;
         if self.steps == 0 && self.ref_pos.is_empty() {
@@ -565,14 +732,6 @@ impl World {
                     message: format!("non-finite state; reduce the time step (dt = {} s)", self.dt),
                 });
             }
-        }
-        Ok(())
-    }
-
-    /// Advances `n` steps.
-    pub fn run(&mut self, n: u64) -> Result<()> {
-        for _ in 0..n {
-            self.step()?;
         }
         Ok(())
     }

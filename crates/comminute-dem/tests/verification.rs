@@ -147,6 +147,29 @@ fn two_identical_runs_are_identical() {
 }
 
 #[test]
+fn results_do_not_depend_on_the_number_of_threads() {
+    let run = |threads: usize| {
+        let spec = MillSpec { threads, ..MillSpec::default() };
+        let mut w = spec.build().unwrap();
+        assert_eq!(w.threads(), threads);
+        if let Some(d) = &mut w.drum {
+            d.omega = spec.omega();
+        }
+        w.run(12000).unwrap();
+        let events = w.take_events();
+        (w.pos.clone(), w.omega.clone(), w.totals, events)
+    };
+    let (a, b, c) = (run(1), run(2), run(3));
+    assert!(!a.3.is_empty(), "the test needs collisions");
+    for other in [&b, &c] {
+        assert_eq!(a.0, other.0);
+        assert_eq!(a.1, other.1);
+        assert_eq!(a.2, other.2);
+        assert_eq!(a.3, other.3);
+    }
+}
+
+#[test]
 fn drum_triangulation_counts_and_radius() {
     let d = comminute_dem::walls::Drum::with_square_lifters(0.3, 0.3, 8, 0.01, 0.01).unwrap();
     let (v, t) = d.triangulate(0.3, 96);

@@ -79,7 +79,7 @@ pub struct MillArgs {
     /// Spectrum cut-off (J).
     #[arg(long, default_value_t = 1e-4)]
     pub cutoff_j: f64,
-    /// Threads (this version runs the contact loop on one thread; more are refused).
+    /// Threads of the contact loops (results are identical for any number).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
     /// Output folder for summary.json, spectrum.csv (and collisions.csv with --collisions).
@@ -138,8 +138,8 @@ fn summary(r: &MillResult, a: &MillArgs) -> serde_json::Value {
 }
 
 fn mill(global: &Global, a: &MillArgs) -> Result<String> {
-    if a.threads != 1 {
-        bail!("--threads {}: this version of the DEM engine runs on one thread", a.threads);
+    if a.threads == 0 {
+        bail!("--threads must be at least 1");
     }
     let spec = MillSpec {
         diameter_m: a.diameter_m,
@@ -161,6 +161,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         warmup_revolutions: a.warmup_revs,
         measure_revolutions: a.measure_revs,
         cutoff_j: a.cutoff_j,
+        threads: a.threads,
         ..MillSpec::default()
     };
     for (name, v) in [
