@@ -483,3 +483,41 @@ fn sweep_runs_each_mill_once_and_reuses_the_cache() {
     assert_eq!(v2["dem_cached"].as_u64(), Some(3));
     assert_eq!(v2["points"][0]["k_per_min"], v["points"][0]["k_per_min"], "cached spectra give the same rates");
 }
+
+#[test]
+fn dem_run_scenes_two_balls_and_a_drop_on_a_plane() {
+    // Two balls head-on at 1 m/s: one event, rebound at e = 0.35, logged energy = energy lost.
+    let v = ok_json(&["dem", "run", "examples/dem-two-balls.toml"]);
+    assert_eq!(v["events"].as_u64(), Some(1));
+    let p = v["particles"].as_array().unwrap();
+    let rebound = p[1]["velocity_m_s"][0].as_f64().unwrap() - p[0]["velocity_m_s"][0].as_f64().unwrap();
+    assert!((rebound / 0.35 - 1.0).abs() < 0.01, "{rebound}");
+    let lost = v["kinetic_energy_j"]["initial"].as_f64().unwrap() - v["kinetic_energy_j"]["final"].as_f64().unwrap();
+    assert!((v["dissipated_j"]["normal"].as_f64().unwrap() / lost - 1.0).abs() < 0.01);
+    // A ball dropped 0.1 m: hits at sqrt(2 g h), and comes to rest having dissipated m g h.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("drop");
+    let v = ok_json(&["dem", "run", "examples/dem-drop-on-plane.toml", "--out", out.to_str().unwrap(), "--collisions"]);
+    let first_impact = (2.0f64 * 9.81 * 0.1).sqrt();
+    let csv = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
+    let first: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    let speed: f64 = first[8].parse().unwrap();
+    assert!((speed / first_impact - 1.0).abs() < 2e-3, "{speed} vs {first_impact}");
+    let m = 7800.0 * std::f64::consts::PI / 6.0 * 0.025f64.powi(3);
+    let diss: f64 = ["normal", "tangential", "rolling"].iter().map(|k| v["dissipated_j"][k].as_f64().unwrap()).sum();
+    let pe_lost =
+        v["potential_energy_j"]["initial"].as_f64().unwrap() - v["potential_energy_j"]["final"].as_f64().unwrap();
+    assert!((pe_lost / (m * 9.81 * 0.1) - 1.0).abs() < 2e-3, "{pe_lost}");
+    assert!((diss / pe_lost - 1.0).abs() < 0.01, "{diss} vs {pe_lost}");
+    assert!(out.join("summary.json").is_file() && out.join("spectrum.csv").is_file());
+}
+
+#[test]
+fn dem_run_bad_scene_names_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    let text = std::fs::read_to_string(examples().join("dem-two-balls.toml")).unwrap();
+    std::fs::write(&cfg, text.replace("restitution = 0.35", "restitution = 0")).unwrap();
+    let err = fails(&["dem", "run", cfg.to_str().unwrap()]);
+    assert!(err.contains("contact.restitution") && err.contains("bad.toml"), "{err}");
+}

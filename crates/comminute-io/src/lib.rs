@@ -23,6 +23,7 @@
 #![warn(missing_docs)]
 
 pub mod atomic;
+pub mod dem_config;
 pub mod error;
 pub mod labdata;
 pub mod material_toml;

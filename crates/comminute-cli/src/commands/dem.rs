@@ -18,6 +18,30 @@ use crate::common::{json, num, write_file};
 pub enum DemCommand {
     /// Run a standard mill from its parameters (defaults: the CT13 / LIGGGHTS lab mill).
     Mill(MillArgs),
+    /// Run a configuration: a `[mill]` table, or a free-form scene of particles and planes.
+    Run(RunArgs),
+}
+
+/// Options of `dem run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The configuration (TOML; see examples/dem-*.toml).
+    pub config: PathBuf,
+    /// Output folder (summary.json, spectrum.csv, collisions.csv with --collisions).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write every collision to collisions.csv.
+    #[arg(long)]
+    pub collisions: bool,
+    /// VTK snapshots every this many seconds of the measuring window (mills; needs --out).
+    #[arg(long)]
+    pub vtk_every_s: Option<f64>,
+    /// Threads (a scene's `[run] threads` otherwise; 1 for mills).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Liner profile.
@@ -100,10 +124,11 @@ pub struct MillArgs {
 pub fn run(global: &Global, cmd: &DemCommand) -> Result<String> {
     match cmd {
         DemCommand::Mill(a) => mill(global, a),
+        DemCommand::Run(a) => run_config(global, a),
     }
 }
 
-fn summary(r: &MillResult, a: &MillArgs) -> serde_json::Value {
+fn summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Value {
     let s = &r.spectrum;
     json!({
         "n_balls": r.n_balls,
@@ -132,8 +157,7 @@ fn summary(r: &MillResult, a: &MillArgs) -> serde_json::Value {
         "mean_contacts": {"ball_ball": r.mean_contacts[0], "ball_wall": r.mean_contacts[1]},
         "toe_deg": r.toe_shoulder_deg.map(|t| t.0),
         "shoulder_deg": r.toe_shoulder_deg.map(|t| t.1),
-        "mill": {"diameter_m": a.diameter_m, "length_m": a.length_m, "speed_fraction": a.speed_fraction, "filling": a.filling,
-                 "ball_mm": a.ball_mm, "lifters": format!("{:?}", a.lifters).to_lowercase()},
+        "mill": mill,
     })
 }
 
@@ -180,10 +204,38 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
     if !(a.speed_fraction > 0.0 && a.speed_fraction < 2.0) {
         bail!("--speed-fraction must lie in (0, 2), got {}", a.speed_fraction);
     }
-    if let Some(out) = &a.out {
+    let mill_json = serde_json::json!({"diameter_m": a.diameter_m, "length_m": a.length_m, "speed_fraction": a.speed_fraction,
+        "filling": a.filling, "ball_mm": a.ball_mm, "lifters": format!("{:?}", a.lifters).to_lowercase()});
+    let o = MillRunOptions {
+        out: a.out.clone(),
+        quiet: a.quiet,
+        collisions: a.collisions,
+        vtk_every_s: a.vtk_every_s,
+        mill_json,
+    };
+    execute_mill(global, &spec, &o)
+}
+
+/// Output options of a mill run.
+pub struct MillRunOptions {
+    /// Output folder.
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Write collisions.csv.
+    pub collisions: bool,
+    /// VTK snapshot interval (s).
+    pub vtk_every_s: Option<f64>,
+    /// The mill's parameters for the summary.
+    pub mill_json: serde_json::Value,
+}
+
+/// Runs a mill and writes/prints its results (shared by `dem mill` and `dem run`).
+pub fn execute_mill(global: &Global, spec: &MillSpec, o: &MillRunOptions) -> Result<String> {
+    if let Some(out) = &o.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
-    let bar = if a.quiet {
+    let bar = if o.quiet {
         None
     } else {
         let b = indicatif::ProgressBar::new(1000);
@@ -198,7 +250,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
             b.set_position((f * 1000.0) as u64);
         }
     };
-    let r = match (a.vtk_every_s, &a.out) {
+    let r = match (o.vtk_every_s, &o.out) {
         (Some(every), Some(out)) => {
             if !(every.is_finite() && every > 0.0) {
                 bail!("--vtk-every-s must be positive, got {every}");
@@ -222,35 +274,19 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
                 k += 1;
                 Ok(())
             };
-            run_mill_observed(&spec, &mut progress, Some((every, &mut snap)))?
+            run_mill_observed(spec, &mut progress, Some((every, &mut snap)))?
         }
         (Some(_), None) => bail!("--vtk-every-s needs --out DIR"),
-        (None, _) => run_mill(&spec, &mut progress)?,
+        (None, _) => run_mill(spec, &mut progress)?,
     };
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let sum = summary(&r, a);
-    if let Some(out) = &a.out {
+    let sum = summary(&r, &o.mill_json);
+    if let Some(out) = &o.out {
         write_file(&out.join("spectrum.csv"), &r.spectrum.csv(&r.spectrum.default_grid()))?;
-        if a.collisions {
-            let mut csv =
-                String::from("type,i,j,t_start_s,t_end_s,e_normal_j,e_tangential_j,max_overlap_m,impact_speed_m_s\n");
-            for e in &r.events {
-                let kind = if e.kind == CollisionKind::BallBall { "ball_ball" } else { "ball_wall" };
-                csv.push_str(&format!(
-                    "{kind},{},{},{},{},{:e},{:e},{:e},{}\n",
-                    e.i,
-                    e.j,
-                    e.t_start_s,
-                    e.t_end_s,
-                    e.e_normal_j,
-                    e.e_tangential_j,
-                    e.max_overlap_m,
-                    e.impact_speed_m_s
-                ));
-            }
-            write_file(&out.join("collisions.csv"), &csv)?;
+        if o.collisions {
+            write_file(&out.join("collisions.csv"), &collisions_csv(&r.events))?;
         }
         write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
     }
@@ -297,22 +333,137 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
             num(shoulder)
         ));
     }
-    let is_lab =
-        (a.diameter_m - 0.3).abs() < 1e-9 && (a.length_m - 0.3).abs() < 1e-9 && (a.ball_mm - 25.0).abs() < 1e-9;
+    let is_lab = (spec.diameter_m - 0.3).abs() < 1e-9
+        && (spec.length_m - 0.3).abs() < 1e-9
+        && (spec.ball_diameter_m - 0.025).abs() < 1e-12
+        && (spec.liner == MillSpec::default().liner || spec.liner == Liner::Smooth);
     if is_lab {
         let reference = liggghts_reference();
-        let mill = if a.lifters == LinerChoice::Square { &reference.lifters } else { &reference.smooth };
+        let mill = if spec.liner == Liner::Smooth { &reference.smooth } else { &reference.lifters };
         out.push_str(
             "\ncomparison with the LIGGGHTS-based reconstruction (impact energies, see the note below the table)\n",
         );
         out.push_str(&format!("{}", s.compare(mill)));
     }
-    if let Some(o) = &a.out {
+    if let Some(dir) = &o.out {
         out.push_str(&format!(
             "wrote {}/summary.json, spectrum.csv{}\n",
-            o.display(),
-            if a.collisions { ", collisions.csv" } else { "" }
+            dir.display(),
+            if o.collisions { ", collisions.csv" } else { "" }
         ));
     }
     Ok(out)
+}
+
+fn collisions_csv(events: &[comminute_dem::events::CollisionEvent]) -> String {
+    let mut csv = String::from("type,i,j,t_start_s,t_end_s,e_normal_j,e_tangential_j,max_overlap_m,impact_speed_m_s\n");
+    for e in events {
+        let kind = if e.kind == CollisionKind::BallBall { "ball_ball" } else { "ball_wall" };
+        csv.push_str(&format!(
+            "{kind},{},{},{},{},{:e},{:e},{:e},{}\n",
+            e.i, e.j, e.t_start_s, e.t_end_s, e.e_normal_j, e.e_tangential_j, e.max_overlap_m, e.impact_speed_m_s
+        ));
+    }
+    csv
+}
+
+fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
+    use comminute_io::dem_config::{DemConfig, read_dem_config};
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    match read_dem_config(&a.config)? {
+        DemConfig::Mill(m) => {
+            let mut spec = crate::commands::simulate::mill_spec(&m);
+            spec.threads = a.threads.unwrap_or(1);
+            let o = MillRunOptions {
+                out: a.out.clone(),
+                quiet: a.quiet,
+                collisions: a.collisions,
+                vtk_every_s: a.vtk_every_s,
+                mill_json: serde_json::to_value(&m)?,
+            };
+            execute_mill(global, &spec, &o)
+        }
+        DemConfig::Scene(mut scene) => {
+            if let Some(t) = a.threads {
+                scene.threads = t;
+            }
+            if a.vtk_every_s.is_some() {
+                bail!("--vtk-every-s is for mills in this version");
+            }
+            let r = comminute_dem::scene::run_scene(&scene, &mut |_| {})?;
+            let s = &r.spectrum;
+            let v3 = |v: &glam::DVec3| [v.x, v.y, v.z];
+            let sum = json!({
+                "scene": true,
+                "n_balls": r.positions_m.len(),
+                "steps": r.steps,
+                "dt_s": r.dt_s,
+                "simulated_s": r.simulated_s,
+                "wall_s": r.wall_s,
+                "particle_steps_per_s": r.particle_steps_per_s,
+                "threads": r.threads,
+                "rolling_model": format!("{:?}", scene.rolling).to_lowercase(),
+                "power_torque_w": null,
+                "power_dissipation_w": (r.dissipated_j.iter().sum::<f64>()) / r.simulated_s,
+                "dissipated_j": {"normal": r.dissipated_j[0], "tangential": r.dissipated_j[1], "rolling": r.dissipated_j[2]},
+                "kinetic_energy_j": {"initial": r.kinetic_energy_j[0], "final": r.kinetic_energy_j[1]},
+                "potential_energy_j": {"initial": r.potential_energy_j[0], "final": r.potential_energy_j[1]},
+                "collision_frequency_per_s": s.overall.frequency_per_s,
+                "median_energy_j": s.overall.median_energy_j,
+                "collision_frequency_ball_ball_per_s": s.ball_ball.frequency_per_s,
+                "median_energy_ball_ball_j": s.ball_ball.median_energy_j,
+                "collision_frequency_ball_wall_per_s": s.ball_wall.frequency_per_s,
+                "median_energy_ball_wall_j": s.ball_wall.median_energy_j,
+                "cutoff_j": s.cutoff_j,
+                "events": r.events.len(),
+                "particles": r.positions_m.iter().zip(&r.velocities_m_s).zip(&r.omega_rad_s).map(|((p, v), w)| json!({
+                    "position_m": v3(p), "velocity_m_s": v3(v), "omega_rad_s": v3(w)})).collect::<Vec<_>>(),
+            });
+            if let Some(out) = &a.out {
+                std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+                write_file(&out.join("spectrum.csv"), &s.csv(&s.default_grid()))?;
+                if a.collisions {
+                    write_file(&out.join("collisions.csv"), &collisions_csv(&r.events))?;
+                }
+                write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
+            }
+            if global.json {
+                return json(&sum);
+            }
+            let mut t = format!(
+                "DEM scene: {} particles, dt = {} s, {} steps ({} s) in {} s; {} collision events\n",
+                r.positions_m.len(),
+                num(r.dt_s),
+                r.steps,
+                num(r.simulated_s),
+                num(r.wall_s),
+                r.events.len()
+            );
+            t.push_str(&format!(
+                "kinetic energy {} J -> {} J; dissipated: normal {} J, tangential {} J, rolling {} J\n",
+                num(r.kinetic_energy_j[0]),
+                num(r.kinetic_energy_j[1]),
+                num(r.dissipated_j[0]),
+                num(r.dissipated_j[1]),
+                num(r.dissipated_j[2])
+            ));
+            for (k, e) in r.events.iter().enumerate().take(20) {
+                t.push_str(&format!(
+                    "  event {}: {:?} {}-{} from {} s to {} s, impact {} m/s, normal {} J, tangential {} J\n",
+                    k + 1,
+                    e.kind,
+                    e.i,
+                    e.j,
+                    num(e.t_start_s),
+                    num(e.t_end_s),
+                    num(e.impact_speed_m_s),
+                    num(e.e_normal_j),
+                    num(e.e_tangential_j)
+                ));
+            }
+            Ok(t)
+        }
+    }
 }

@@ -1,0 +1,377 @@
+//! The configuration of `comminute dem run`: either a standard mill (`[mill]`, the table of
+//! `comminute simulate`) or a free-form scene of listed particles and planes. Units are in the
+//! field names; unknown keys are errors; invalid values are reported with their dotted key.
+//!
+//! ```toml
+//! version = 1
+//! [run]
+//! duration_s = 0.002
+//! dt_s = 1.5e-6              # or dt_fraction = 0.2 (of the Rayleigh time of the smallest particle)
+//! gravity_m_s2 = [0, 0, 0]
+//! [contact]
+//! restitution = 0.35
+//! mu_s = 0.0
+//! mu_r = 0.0
+//! rolling = "none"           # edem | liggghts | none
+//! [particle_material]
+//! shear_modulus_gpa = 10.0   # or young_gpa
+//! poisson = 0.3
+//! density_kg_m3 = 7800
+//! [[particle]]
+//! diameter_mm = 25
+//! position_m = [-0.013, 0, 0]
+//! velocity_m_s = [0.5, 0, 0]
+//! [[particle]]
+//! diameter_mm = 25
+//! position_m = [0.013, 0, 0]
+//! velocity_m_s = [-0.5, 0, 0]
+//! ```
+
+use std::path::Path;
+
+use comminute_dem::contact::{ElasticMaterial, NormalModel, RollingModel};
+use comminute_dem::scene::{ParticleSpec, SceneSpec};
+use comminute_dem::walls::Plane;
+use glam::DVec3;
+use serde::Deserialize;
+
+use crate::error::IoError;
+use crate::pbm_config::{check_version, key_err, parse_toml, read_text};
+use crate::simulate_config::{MillToml, RollingToml};
+
+fn d_fraction() -> f64 {
+    0.2
+}
+fn d_cutoff() -> f64 {
+    1e-4
+}
+fn d_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+fn d_threads() -> usize {
+    1
+}
+
+/// `[run]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunToml {
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Time step (s).
+    pub dt_s: Option<f64>,
+    /// Fraction of the Rayleigh time when `dt_s` is absent.
+    #[serde(default = "d_fraction")]
+    pub dt_fraction: f64,
+    /// Start of the measuring window (s).
+    #[serde(default)]
+    pub measure_from_s: f64,
+    /// Spectrum cut-off (J).
+    #[serde(default = "d_cutoff")]
+    pub cutoff_j: f64,
+    /// Gravity (m/s2).
+    #[serde(default = "d_gravity")]
+    pub gravity_m_s2: [f64; 3],
+    /// Threads.
+    #[serde(default = "d_threads")]
+    pub threads: usize,
+}
+
+/// Contact law.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactModelToml {
+    /// Hertz-Mindlin (M-35).
+    #[default]
+    HertzMindlin,
+    /// Linear spring-dashpot (M-34).
+    Linear,
+}
+
+fn d_e() -> f64 {
+    0.35
+}
+fn d_mu_s() -> f64 {
+    0.34
+}
+fn d_mu_r() -> f64 {
+    0.28
+}
+fn d_rolling() -> RollingToml {
+    RollingToml::Edem
+}
+
+/// `[contact]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactToml {
+    /// Contact law.
+    #[serde(default)]
+    pub model: ContactModelToml,
+    /// Normal stiffness (N/m), linear model.
+    pub kn_n_per_m: Option<f64>,
+    /// Tangential stiffness (N/m), linear model.
+    pub kt_n_per_m: Option<f64>,
+    /// Restitution.
+    #[serde(default = "d_e")]
+    pub restitution: f64,
+    /// Static friction.
+    #[serde(default = "d_mu_s")]
+    pub mu_s: f64,
+    /// Rolling friction.
+    #[serde(default = "d_mu_r")]
+    pub mu_r: f64,
+    /// Rolling model.
+    #[serde(default = "d_rolling")]
+    pub rolling: RollingToml,
+    /// Clip the normal force at zero.
+    #[serde(default)]
+    pub clip_normal: bool,
+}
+
+/// An elastic material.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ElasticToml {
+    /// Young's modulus (GPa).
+    pub young_gpa: Option<f64>,
+    /// Shear modulus (GPa).
+    pub shear_modulus_gpa: Option<f64>,
+    /// Poisson ratio.
+    pub poisson: f64,
+    /// Density (kg/m3).
+    pub density_kg_m3: f64,
+}
+
+impl ElasticToml {
+    fn build(&self, path: &Path, key: &str) -> Result<ElasticMaterial, IoError> {
+        let m = match (self.young_gpa, self.shear_modulus_gpa) {
+            (Some(e), None) => {
+                ElasticMaterial { young_pa: e * 1e9, poisson: self.poisson, density_kg_m3: self.density_kg_m3 }
+            }
+            (None, Some(g)) => ElasticMaterial::from_shear_modulus(g * 1e9, self.poisson, self.density_kg_m3),
+            _ => return Err(key_err(path, key, "give either young_gpa or shear_modulus_gpa")),
+        };
+        m.validate().map_err(|e| key_err(path, key, e.to_string()))?;
+        Ok(m)
+    }
+}
+
+/// `[[particle]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleToml {
+    /// Diameter (mm).
+    pub diameter_mm: f64,
+    /// Centre (m).
+    pub position_m: [f64; 3],
+    /// Velocity (m/s).
+    #[serde(default)]
+    pub velocity_m_s: [f64; 3],
+    /// Angular velocity (rad/s).
+    #[serde(default)]
+    pub omega_rad_s: [f64; 3],
+}
+
+/// `[[plane]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlaneToml {
+    /// A point of the plane (m).
+    pub point_m: [f64; 3],
+    /// Normal, towards the particles.
+    pub normal: [f64; 3],
+    /// Translation velocity (m/s).
+    #[serde(default)]
+    pub velocity_m_s: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DemToml {
+    version: u32,
+    mill: Option<MillToml>,
+    run: Option<RunToml>,
+    contact: Option<ContactToml>,
+    particle_material: Option<ElasticToml>,
+    wall_material: Option<ElasticToml>,
+    #[serde(default)]
+    particle: Vec<ParticleToml>,
+    #[serde(default)]
+    plane: Vec<PlaneToml>,
+}
+
+/// A validated `dem run` configuration.
+#[derive(Debug, Clone)]
+pub enum DemConfig {
+    /// A standard mill.
+    Mill(MillToml),
+    /// A free-form scene.
+    Scene(SceneSpec),
+}
+
+fn v3(a: [f64; 3]) -> DVec3 {
+    DVec3::new(a[0], a[1], a[2])
+}
+
+/// Reads a `dem run` configuration.
+pub fn read_dem_config(path: &Path) -> Result<DemConfig, IoError> {
+    parse_dem_config(path, &read_text(path)?)
+}
+
+/// Parses and validates a `dem run` configuration.
+pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
+    let raw: DemToml = parse_toml(path, text)?;
+    check_version(path, raw.version)?;
+    if let Some(m) = raw.mill {
+        if raw.run.is_some() || !raw.particle.is_empty() || !raw.plane.is_empty() {
+            return Err(key_err(path, "mill", "a mill configuration has no [run], [[particle]] or [[plane]] tables"));
+        }
+        m.validate(path, "mill")?;
+        return Ok(DemConfig::Mill(m));
+    }
+    let run = raw.run.ok_or_else(|| key_err(path, "run", "a scene needs a [run] table (or give a [mill])"))?;
+    if raw.particle.is_empty() {
+        return Err(key_err(path, "particle", "a scene needs at least one [[particle]]"));
+    }
+    let finite3 = |k: &str, a: [f64; 3]| {
+        if a.iter().all(|v| v.is_finite()) {
+            Ok(v3(a))
+        } else {
+            Err(key_err(path, k, format!("must be three finite numbers, got {a:?}")))
+        }
+    };
+    let pos = |k: &str, v: f64| {
+        if v.is_finite() && v > 0.0 { Ok(v) } else { Err(key_err(path, k, format!("must be positive, got {v}"))) }
+    };
+    pos("run.duration_s", run.duration_s)?;
+    if let Some(dt) = run.dt_s {
+        pos("run.dt_s", dt)?;
+    }
+    pos("run.dt_fraction", run.dt_fraction)?;
+    pos("run.cutoff_j", run.cutoff_j)?;
+    if !(run.measure_from_s.is_finite() && run.measure_from_s >= 0.0 && run.measure_from_s < run.duration_s) {
+        return Err(key_err(path, "run.measure_from_s", "must lie in [0, duration_s)"));
+    }
+    if run.threads == 0 {
+        return Err(key_err(path, "run.threads", "must be at least 1"));
+    }
+    let contact = raw.contact.unwrap_or(ContactToml {
+        model: ContactModelToml::HertzMindlin,
+        kn_n_per_m: None,
+        kt_n_per_m: None,
+        restitution: d_e(),
+        mu_s: d_mu_s(),
+        mu_r: d_mu_r(),
+        rolling: d_rolling(),
+        clip_normal: false,
+    });
+    if !(contact.restitution > 0.0 && contact.restitution <= 1.0) {
+        return Err(key_err(path, "contact.restitution", format!("must lie in (0, 1], got {}", contact.restitution)));
+    }
+    for (k, v) in [("contact.mu_s", contact.mu_s), ("contact.mu_r", contact.mu_r)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(key_err(path, k, format!("must be >= 0, got {v}")));
+        }
+    }
+    let normal = match contact.model {
+        ContactModelToml::HertzMindlin => NormalModel::HertzMindlin,
+        ContactModelToml::Linear => {
+            let kn = pos("contact.kn_n_per_m", contact.kn_n_per_m.unwrap_or(f64::NAN))?;
+            let kt = contact.kt_n_per_m.unwrap_or(2.0 / 7.0 * kn);
+            NormalModel::LinearSpringDashpot { kn_n_per_m: kn, kt_n_per_m: kt }
+        }
+    };
+    let steel = ElasticMaterial::ct13_steel();
+    let pm = raw.particle_material.as_ref().map(|m| m.build(path, "particle_material")).transpose()?.unwrap_or(steel);
+    let wm = raw.wall_material.as_ref().map(|m| m.build(path, "wall_material")).transpose()?.unwrap_or(steel);
+    let particles = raw
+        .particle
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            Ok(ParticleSpec {
+                position_m: finite3(&format!("particle[{k}].position_m"), p.position_m)?,
+                velocity_m_s: finite3(&format!("particle[{k}].velocity_m_s"), p.velocity_m_s)?,
+                omega_rad_s: finite3(&format!("particle[{k}].omega_rad_s"), p.omega_rad_s)?,
+                radius_m: 0.5e-3 * pos(&format!("particle[{k}].diameter_mm"), p.diameter_mm)?,
+            })
+        })
+        .collect::<Result<Vec<_>, IoError>>()?;
+    let planes = raw
+        .plane
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let point = finite3(&format!("plane[{k}].point_m"), p.point_m)?;
+            let n = finite3(&format!("plane[{k}].normal"), p.normal)?;
+            let vel = finite3(&format!("plane[{k}].velocity_m_s"), p.velocity_m_s)?;
+            Ok(Plane::new(point, n)
+                .map_err(|e| key_err(path, &format!("plane[{k}].normal"), e.to_string()))?
+                .with_velocity(vel))
+        })
+        .collect::<Result<Vec<_>, IoError>>()?;
+    Ok(DemConfig::Scene(SceneSpec {
+        particles,
+        planes,
+        particle_material: pm,
+        wall_material: wm,
+        restitution: contact.restitution,
+        mu_s: contact.mu_s,
+        mu_r: contact.mu_r,
+        normal,
+        rolling: match contact.rolling {
+            RollingToml::Edem => RollingModel::Edem,
+            RollingToml::Liggghts => RollingModel::Liggghts,
+            RollingToml::None => RollingModel::None,
+        },
+        clip_normal: contact.clip_normal,
+        gravity: finite3("run.gravity_m_s2", run.gravity_m_s2)?,
+        dt_s: run.dt_s,
+        dt_fraction: run.dt_fraction,
+        duration_s: run.duration_s,
+        measure_from_s: run.measure_from_s,
+        cutoff_j: run.cutoff_j,
+        threads: run.threads,
+    }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TWO: &str = "version = 1\n[run]\nduration_s = 0.002\ndt_s = 1.5e-6\ngravity_m_s2 = [0, 0, 0]\n\
+        [contact]\nrestitution = 0.35\nmu_s = 0\nmu_r = 0\nrolling = \"none\"\n\
+        [[particle]]\ndiameter_mm = 25\nposition_m = [-0.013, 0, 0]\nvelocity_m_s = [0.5, 0, 0]\n\
+        [[particle]]\ndiameter_mm = 25\nposition_m = [0.013, 0, 0]\nvelocity_m_s = [-0.5, 0, 0]\n";
+
+    #[test]
+    fn scene_and_mill_configs_parse() {
+        match parse_dem_config(Path::new("two.toml"), TWO).unwrap() {
+            DemConfig::Scene(s) => {
+                assert_eq!(s.particles.len(), 2);
+                assert!((s.particles[0].radius_m - 0.0125).abs() < 1e-15);
+                assert_eq!(s.rolling, RollingModel::None);
+            }
+            other => panic!("{other:?}"),
+        }
+        let m = parse_dem_config(Path::new("m.toml"), "version = 1\n[mill]\nspeed_fraction = 0.75\n").unwrap();
+        assert!(matches!(m, DemConfig::Mill(ref x) if x.speed_fraction == 0.75 && x.diameter_m == 0.30));
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        for (text, key) in [
+            (
+                TWO.replace("diameter_mm = 25\nposition_m = [0.013", "diameter_mm = -25\nposition_m = [0.013"),
+                "particle[1].diameter_mm",
+            ),
+            (TWO.replace("restitution = 0.35", "restitution = 1.5"), "contact.restitution"),
+            (TWO.replace("duration_s = 0.002", "duration_s = 0.002\nspeed = 3"), "speed"),
+            (TWO.replace("[0.5, 0, 0]", "[0.5, nan, 0]"), "particle[0].velocity_m_s"),
+        ] {
+            let e = parse_dem_config(Path::new("c.toml"), &text).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains("c.toml"), "{key}: {e}");
+        }
+    }
+}
