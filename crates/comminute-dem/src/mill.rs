@@ -135,6 +135,10 @@ pub struct MillResult {
     pub mechanical_energy_rate_w: f64,
     /// Power delivered by the moving walls, `<sum F . v_wall>` (W): a check of the torque power.
     pub power_wall_work_w: f64,
+    /// Shell-torque power without the reaction of the rolling-friction torques on the shell
+    /// (W): what LIGGGHTS' mesh stress reports, for side-by-side comparisons (equal to
+    /// `power_torque_w` when the rolling model puts no reaction on the shell, as EDEM's does).
+    pub power_torque_no_rolling_reaction_w: f64,
     /// Mean number of ball-ball and ball-wall contacts.
     pub mean_contacts: [f64; 2],
     /// Charge toe and shoulder angles (degrees from the bottom, in the direction of rotation).
@@ -345,6 +349,7 @@ pub fn run_mill_observed(
         power_relative_difference: (power_torque - power_diss) / power_torque,
         mechanical_energy_rate_w: (e_end - e_start) / (window_end - window_start),
         power_wall_work_w: tot.wall_work / tot.time,
+        power_torque_no_rolling_reaction_w: -(tot.drum_torque_integral_no_rolling / tot.time) * omega,
         mean_contacts: [
             tot.pair_contact_steps as f64 / tot.steps as f64,
             tot.wall_contact_steps as f64 / tot.steps as f64,

@@ -93,6 +93,7 @@ struct WallOut {
     force: DVec3,
     torque: DVec3,
     drum_torque: f64,
+    drum_torque_rolling: f64,
     wall_work: f64,
     e_n: f64,
     e_t: f64,
@@ -127,6 +128,9 @@ pub struct DrumState {
 pub struct Totals {
     /// Integral of the torque of the particles on the drum about +y over time (N m s).
     pub drum_torque_integral: f64,
+    /// The same without the reaction of the rolling-friction torques (what LIGGGHTS' mesh
+    /// stress reports) (N m s).
+    pub drum_torque_integral_no_rolling: f64,
     /// Energy dissipated by normal damping (J).
     pub e_normal: f64,
     /// Energy dissipated by tangential damping and sliding (J).
@@ -541,6 +545,7 @@ impl World {
                     // The wall feels -F at the contact point c_i - (R_i - delta/2) n and the
                     // reaction of the rolling torque.
                     out.drum_torque += axial_torque(pos[i] - a * nrm, -f.force_i) + f.rolling_torque_j.y;
+                    out.drum_torque_rolling += f.rolling_torque_j.y;
                     out.wall_work += (f.force_i.dot(wc.wall_velocity) - f.rolling_torque_j.dot(wall_omega)) * dt;
                     if histogram
                         && wc.wall_id != WALL_END_Y0
@@ -602,9 +607,11 @@ impl World {
             }
         }
         let mut drum_torque = 0.0;
+        let mut drum_torque_rolling = 0.0;
         let mut wall_work = 0.0;
         let mut wall_contacts = 0u64;
         for (i, o) in self.wall_out.iter().enumerate() {
+            drum_torque_rolling += o.drum_torque_rolling;
             self.force[i] += o.force;
             self.torque[i] += o.torque;
             e_n += o.e_n;
@@ -631,6 +638,7 @@ impl World {
         }
         let tot = &mut self.totals;
         tot.drum_torque_integral += drum_torque * dt;
+        tot.drum_torque_integral_no_rolling += (drum_torque - drum_torque_rolling) * dt;
         tot.wall_work += wall_work;
         tot.e_normal += e_n;
         tot.e_tangential += e_t;

@@ -147,6 +147,7 @@ fn summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Value {
         "power_relative_difference": r.power_relative_difference,
         "mechanical_energy_rate_w": r.mechanical_energy_rate_w,
         "power_wall_work_w": r.power_wall_work_w,
+        "power_torque_no_rolling_reaction_w": r.power_torque_no_rolling_reaction_w,
         "collision_frequency_per_s": s.overall.frequency_per_s,
         "median_energy_j": s.overall.median_energy_j,
         "collision_frequency_ball_ball_per_s": s.ball_ball.frequency_per_s,
