@@ -10,14 +10,13 @@
 //! compare them with the kinetic energy actually lost).
 
 use glam::DVec3;
-use rayon::prelude::*;
 
 use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force};
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
 use crate::neighbor::{Pair, build_pairs};
 use crate::spectrum::angle_from_bottom;
-use crate::walls::{Drum, Plane, WALL_END_Y0, WALL_END_YL, WallContacts, axial_torque};
+use crate::walls::{Drum, DrumPose, Plane, WALL_END_Y0, WALL_END_YL, WallContacts, axial_torque};
 
 /// Most simultaneous wall contacts tracked per particle.
 pub const MAX_WALL_CONTACTS: usize = 6;
@@ -469,20 +468,16 @@ impl World {
                 ended: false,
             }
         };
-        if parallel {
-            pairs.par_iter().zip(pair_contacts.par_iter_mut()).with_min_len(256).map(pair).collect_into_vec(pair_out);
-        } else {
-            pair_out.clear();
-            pair_out.extend(pairs.iter().zip(pair_contacts.iter_mut()).map(pair));
-        }
         // Walls, one particle at a time.
         let histogram = shell_histogram.is_some();
+        // The drum's pose once per step (its sine and cosine), not once per particle.
+        let pose = drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega));
         let couple = ball_wall.rolling == RollingModel::Liggghts;
         let wall = |contacts: &mut WallContacts, (i, slots): (usize, &mut [WallSlot; MAX_WALL_CONTACTS])| -> WallOut {
             let mut out = WallOut::default();
             contacts.clear();
-            if let Some(ds) = drum {
-                ds.drum.contacts(pos[i], radius[i], ds.theta, ds.omega, contacts);
+            if let (Some(ds), Some(pose)) = (drum, &pose) {
+                ds.drum.contacts_with_pose(pos[i], radius[i], pose, contacts);
             }
             for (pk, plane) in planes.iter().enumerate() {
                 plane.contacts(pos[i], radius[i], 1000 + pk as u32, contacts);
@@ -569,17 +564,23 @@ impl World {
             }
             out
         };
-        if parallel {
-            wall_slots
-                .par_iter_mut()
-                .enumerate()
-                .with_min_len(64)
-                .map_init(WallContacts::default, wall)
-                .collect_into_vec(wall_out);
-        } else {
+        // The pair loop and the wall loop take similar times in a mill: with threads they run side
+        // by side (one hand-over per step; finer splitting costs more in thread wake-ups than it
+        // gains at a few hundred balls).
+        let mut do_pairs = || {
+            pair_out.clear();
+            pair_out.extend(pairs.iter().zip(pair_contacts.iter_mut()).map(pair));
+        };
+        let mut do_walls = || {
             let mut scratch = WallContacts::default();
             wall_out.clear();
             wall_out.extend(wall_slots.iter_mut().enumerate().map(|x| wall(&mut scratch, x)));
+        };
+        if parallel {
+            rayon::join(do_pairs, do_walls);
+        } else {
+            do_pairs();
+            do_walls();
         }
         // Sums in a fixed order.
         for i in 0..n {
