@@ -521,3 +521,25 @@ fn dem_run_bad_scene_names_the_key() {
     let err = fails(&["dem", "run", cfg.to_str().unwrap()]);
     assert!(err.contains("contact.restitution") && err.contains("bad.toml"), "{err}");
 }
+
+#[test]
+fn dem_run_resumes_a_scene_exactly_from_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(examples().join("dem-drop-on-plane.toml")).unwrap();
+    // 0.2 s (the ball is in the air after its first bounce) against 0.1 s + 0.1 s, dt = 5 us.
+    let text = text.replace("dt_fraction = 0.2 ", "dt_s = 5e-6 ");
+    assert!(text.contains("dt_s = 5e-6"));
+    let half = dir.path().join("half.toml");
+    std::fs::write(&half, text.replace("duration_s = 0.5", "duration_s = 0.1")).unwrap();
+    let full = dir.path().join("full.toml");
+    std::fs::write(&full, text.replace("duration_s = 0.5", "duration_s = 0.2")).unwrap();
+    let ck = dir.path().join("state.json");
+    let whole = ok_json(&["dem", "run", full.to_str().unwrap()]);
+    assert!(whole["particles"][0]["velocity_m_s"][2].as_f64().unwrap().abs() > 0.05, "in flight");
+    ok_json(&["dem", "run", half.to_str().unwrap(), "--checkpoint", ck.to_str().unwrap()]);
+    let resumed = ok_json(&["dem", "run", half.to_str().unwrap(), "--resume", ck.to_str().unwrap()]);
+    assert_eq!(whole["particles"], resumed["particles"], "the same final state, bit for bit");
+    assert_eq!(whole["simulated_s"], resumed["simulated_s"]);
+    let err = fails(&["dem", "run", half.to_str().unwrap(), "--resume", half.to_str().unwrap()]);
+    assert!(err.contains("not a checkpoint"), "{err}");
+}

@@ -98,6 +98,9 @@ pub struct SceneResult {
     /// All collision events of the run.
     #[serde(skip)]
     pub events: Vec<CollisionEvent>,
+    /// The world at the end (a checkpoint to continue from, see [`run_scene_from`]).
+    #[serde(skip)]
+    pub world: World,
 }
 
 impl SceneSpec {
@@ -160,8 +163,26 @@ impl SceneSpec {
 
 /// Runs a scene; `progress` gets the fraction done.
 pub fn run_scene(spec: &SceneSpec, progress: &mut dyn FnMut(f64)) -> Result<SceneResult> {
-    let mut w = spec.build()?;
-    let steps = (spec.duration_s / w.dt).ceil() as u64;
+    run_scene_from(spec, None, progress)
+}
+
+/// Runs a scene for `spec.duration_s` from `start` (a world saved at the end of an earlier run,
+/// e.g. [`SceneResult::world`] serialised and read back) or, when `None`, from the scene's
+/// initial state. A resumed run continues exactly the trajectory of an uninterrupted one; its
+/// measuring window starts at `max(spec.measure_from_s, start time)`.
+pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn FnMut(f64)) -> Result<SceneResult> {
+    let mut w = match start {
+        Some(mut w) => {
+            w.set_threads(spec.threads)?;
+            w
+        }
+        None => spec.build()?,
+    };
+    let t_begin = w.time;
+    // Whole steps covering the duration (a duration that is a whole number of steps up to
+    // rounding gives exactly that number).
+    let steps = (spec.duration_s / w.dt * (1.0 - 1e-12)).ceil() as u64;
+    comminute_core::error::positive("duration_s", spec.duration_s)?;
     let ke0 = w.kinetic_energy();
     let pe0 = w.potential_energy();
     let t0 = Instant::now();
@@ -175,7 +196,7 @@ pub fn run_scene(spec: &SceneSpec, progress: &mut dyn FnMut(f64)) -> Result<Scen
         progress(done as f64 / steps as f64);
     }
     let wall_s = t0.elapsed().as_secs_f64();
-    let mut opts = SpectrumOptions::new(spec.measure_from_s, w.time + 0.5 * w.dt);
+    let mut opts = SpectrumOptions::new(spec.measure_from_s.max(t_begin), w.time + 0.5 * w.dt);
     opts.cutoff_j = spec.cutoff_j;
     let spectrum = Spectrum::from_events(&events, &opts)?;
     let tot = w.totals;
@@ -194,6 +215,7 @@ pub fn run_scene(spec: &SceneSpec, progress: &mut dyn FnMut(f64)) -> Result<Scen
         omega_rad_s: w.omega.clone(),
         spectrum,
         events,
+        world: w,
     })
 }
 

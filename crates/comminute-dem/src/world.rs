@@ -22,7 +22,7 @@ use crate::walls::{Drum, DrumPose, Plane, WALL_END_Y0, WALL_END_YL, WallContacts
 pub const MAX_WALL_CONTACTS: usize = 6;
 
 /// Bookkeeping of one contact while it lasts.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 struct Contact {
     active: bool,
     history: ContactHistory,
@@ -64,7 +64,7 @@ impl Contact {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 struct WallSlot {
     wall_id: u32,
     contact: Contact,
@@ -112,7 +112,7 @@ impl Default for WallSlot {
 }
 
 /// A rotating drum and its angle.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DrumState {
     /// The geometry.
     pub drum: Drum,
@@ -123,7 +123,7 @@ pub struct DrumState {
 }
 
 /// Running totals over a measuring window.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Totals {
     /// Integral of the torque of the particles on the drum about +y over time (N m s).
     pub drum_torque_integral: f64,
@@ -149,8 +149,11 @@ pub struct Totals {
     pub steps: u64,
 }
 
-/// The DEM world.
-#[derive(Debug, Clone)]
+/// The DEM world. It serialises completely (particles, contact histories, neighbour list,
+/// wall slots, totals, pending events): a run restored from a checkpoint continues on exactly
+/// the trajectory of an uninterrupted run. The thread pool is not saved (a restored world runs
+/// on one thread until [`World::set_threads`]).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct World {
     /// Positions (m).
     pub pos: Vec<DVec3>,
@@ -200,8 +203,11 @@ pub struct World {
     /// Contact density of balls on the shell and lifters by angle from the bottom (per step),
     /// when enabled.
     pub shell_histogram: Option<crate::spectrum::AngularHistogram>,
+    #[serde(skip)]
     pair_out: Vec<PairOut>,
+    #[serde(skip)]
     wall_out: Vec<WallOut>,
+    #[serde(skip)]
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
 

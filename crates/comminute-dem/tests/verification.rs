@@ -170,6 +170,33 @@ fn results_do_not_depend_on_the_number_of_threads() {
 }
 
 #[test]
+fn a_run_resumed_from_a_checkpoint_follows_the_uninterrupted_trajectory() {
+    let spec = MillSpec::default();
+    let start = || {
+        let mut w = spec.build().unwrap();
+        if let Some(d) = &mut w.drum {
+            d.omega = spec.omega();
+        }
+        w.shell_histogram = Some(comminute_dem::spectrum::AngularHistogram::new(36).unwrap());
+        w
+    };
+    let mut whole = start();
+    whole.run(6000).unwrap();
+    let mut first = start();
+    first.run(3000).unwrap();
+    let text = serde_json::to_string(&first).unwrap();
+    drop(first);
+    let mut resumed: World = serde_json::from_str(&text).unwrap();
+    resumed.run(3000).unwrap();
+    assert_eq!(whole.pos, resumed.pos);
+    assert_eq!(whole.vel, resumed.vel);
+    assert_eq!(whole.omega, resumed.omega);
+    assert_eq!(whole.totals, resumed.totals);
+    assert_eq!(whole.take_events(), resumed.take_events());
+    assert_eq!(whole.shell_histogram, resumed.shell_histogram);
+}
+
+#[test]
 fn drum_triangulation_counts_and_radius() {
     let d = comminute_dem::walls::Drum::with_square_lifters(0.3, 0.3, 8, 0.01, 0.01).unwrap();
     let (v, t) = d.triangulate(0.3, 96);

@@ -39,6 +39,13 @@ pub struct RunArgs {
     /// Threads (a scene's `[run] threads` otherwise; 1 for mills).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Scenes: write the final state to this file (JSON), to continue with --resume.
+    #[arg(long, value_name = "FILE.json")]
+    pub checkpoint: Option<PathBuf>,
+    /// Scenes: start from a state written by --checkpoint (the config's particles are ignored)
+    /// and run `duration_s` more.
+    #[arg(long, value_name = "FILE.json")]
+    pub resume: Option<PathBuf>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -375,6 +382,9 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
     }
     match read_dem_config(&a.config)? {
         DemConfig::Mill(m) => {
+            if a.checkpoint.is_some() || a.resume.is_some() {
+                bail!("--checkpoint and --resume are for scenes in this version (not mills)");
+            }
             let mut spec = crate::commands::simulate::mill_spec(&m);
             spec.threads = a.threads.unwrap_or(1);
             let o = MillRunOptions {
@@ -393,7 +403,20 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             if a.vtk_every_s.is_some() {
                 bail!("--vtk-every-s is for mills in this version");
             }
-            let r = comminute_dem::scene::run_scene(&scene, &mut |_| {})?;
+            let start = match &a.resume {
+                Some(p) => {
+                    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+                    let w: comminute_dem::world::World = serde_json::from_str(&text).with_context(|| {
+                        format!("{}: not a checkpoint written by `dem run --checkpoint`", p.display())
+                    })?;
+                    Some(w)
+                }
+                None => None,
+            };
+            let r = comminute_dem::scene::run_scene_from(&scene, start, &mut |_| {})?;
+            if let Some(p) = &a.checkpoint {
+                write_file(p, &serde_json::to_string(&r.world)?)?;
+            }
             let s = &r.spectrum;
             let v3 = |v: &glam::DVec3| [v.x, v.y, v.z];
             let sum = json!({
