@@ -111,6 +111,35 @@ impl Default for WallSlot {
     }
 }
 
+/// Contact parameters of every pair of particle materials and of each material against the
+/// walls, mixed once up front.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct MaterialTable {
+    n: usize,
+    /// `pair[mi * n + mj]`, symmetric.
+    pair: Vec<PairParams>,
+    /// `wall[mi]`.
+    wall: Vec<PairParams>,
+}
+
+/// The parameters of a particle pair (materials `mi`, `mj`).
+#[inline]
+fn pair_params<'a>(table: &'a Option<MaterialTable>, default: &'a PairParams, mi: u32, mj: u32) -> &'a PairParams {
+    match table {
+        Some(t) => &t.pair[mi as usize * t.n + mj as usize],
+        None => default,
+    }
+}
+
+/// The parameters of a particle (material `mi`) against the walls.
+#[inline]
+fn wall_params<'a>(table: &'a Option<MaterialTable>, default: &'a PairParams, mi: u32) -> &'a PairParams {
+    match table {
+        Some(t) => &t.wall[mi as usize],
+        None => default,
+    }
+}
+
 /// A rotating drum and its angle.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DrumState {
@@ -185,6 +214,9 @@ pub struct World {
     pub ball_ball: PairParams,
     /// Ball-wall contact parameters.
     pub ball_wall: PairParams,
+    /// Per-material-pair parameters when the particles have several materials (see
+    /// [`World::set_materials`]); `None`: every pair uses `ball_ball` / `ball_wall`.
+    materials: Option<MaterialTable>,
     /// The rotating drum, if any.
     pub drum: Option<DrumState>,
     /// Static planes.
@@ -232,6 +264,7 @@ impl World {
             gravity: DVec3::new(0.0, 0.0, -9.81),
             ball_ball,
             ball_wall,
+            materials: None,
             drum: None,
             planes: Vec::new(),
             skin: 0.0,
@@ -295,9 +328,9 @@ impl World {
             let (i, j) = (i as usize, j as usize);
             let delta = self.radius[i] + self.radius[j] - self.pos[i].distance(self.pos[j]);
             if delta > 0.0 {
-                e += self
-                    .ball_ball
-                    .normal_elastic_energy(delta, self.radius[i] * self.radius[j] / (self.radius[i] + self.radius[j]));
+                let p = pair_params(&self.materials, &self.ball_ball, self.material[i], self.material[j]);
+                e +=
+                    p.normal_elastic_energy(delta, self.radius[i] * self.radius[j] / (self.radius[i] + self.radius[j]));
             }
         }
         let mut out = WallContacts::default();
@@ -309,7 +342,8 @@ impl World {
             for (k, plane) in self.planes.iter().enumerate() {
                 plane.contacts(self.pos[i], self.radius[i], 1000 + k as u32, &mut out);
             }
-            e += out.iter().map(|c| self.ball_wall.normal_elastic_energy(c.overlap_m, self.radius[i])).sum::<f64>();
+            let p = wall_params(&self.materials, &self.ball_wall, self.material[i]);
+            e += out.iter().map(|c| p.normal_elastic_energy(c.overlap_m, self.radius[i])).sum::<f64>();
         }
         e
     }
@@ -367,6 +401,31 @@ impl World {
         self.rebuilds += 1;
     }
 
+    /// Several particle materials: `pair[mi][mj]` are the contact parameters of a particle of
+    /// material `mi` with one of material `mj` (a square, symmetric table; mix them with
+    /// [`PairParams::mix`]) and `wall[mi]` those of material `mi` against every wall. Every
+    /// particle's `material` must be below the table size. Replaces `ball_ball` / `ball_wall`
+    /// for all contacts.
+    pub fn set_materials(&mut self, pair: Vec<Vec<PairParams>>, wall: Vec<PairParams>) -> Result<()> {
+        let n = pair.len();
+        let bad = |m: String| Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(m)));
+        if n == 0 || wall.len() != n || pair.iter().any(|r| r.len() != n) {
+            return bad(format!("a material table needs n x n pair parameters and n wall parameters (n = {n})"));
+        }
+        for (i, row) in pair.iter().enumerate() {
+            for (j, p) in row.iter().enumerate() {
+                if p != &pair[j][i] {
+                    return bad(format!("pair parameters of materials {i} and {j} differ from those of {j} and {i}"));
+                }
+            }
+        }
+        if let Some((k, &m)) = self.material.iter().enumerate().find(|(_, m)| **m as usize >= n) {
+            return bad(format!("particle {k} has material {m}, but the table has {n} materials"));
+        }
+        self.materials = Some(MaterialTable { n, pair: pair.into_iter().flatten().collect(), wall });
+        Ok(())
+    }
+
     /// Sets the number of threads of the force computation (1 = this thread only). Results do
     /// not depend on it: contacts are evaluated independently and summed in a fixed order.
     pub fn set_threads(&mut self, threads: usize) -> Result<()> {
@@ -414,6 +473,8 @@ impl World {
             pair_contacts,
             ball_ball,
             ball_wall,
+            materials,
+            material,
             drum,
             planes,
             wall_slots,
@@ -425,6 +486,7 @@ impl World {
         let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
             (&*pos, &*vel, &*omega, &*vel_pred, &*omega_pred, &*radius, &*mass);
         let (ball_ball, ball_wall, drum, planes) = (&*ball_ball, &*ball_wall, &*drum, &*planes);
+        let (materials, material) = (&*materials, &*material);
         // Ball-ball pairs.
         let pair = |(&(i, j), c): (&Pair, &mut Contact)| -> PairOut {
             let (iu, ju) = (i as usize, j as usize);
@@ -459,7 +521,8 @@ impl World {
                 omega_i: omega[iu],
                 omega_j: omega[ju],
             };
-            let mut f = contact_force(&g, ball_ball, &mut c.history, dt);
+            let params = pair_params(materials, ball_ball, material[iu], material[ju]);
+            let mut f = contact_force(&g, params, &mut c.history, dt);
             end_of_step_powers(&mut f, nrm, v_rel, v_pred);
             c.accumulate(&f, overlap, dt);
             c.tau_i = f.rolling_torque_i;
@@ -478,9 +541,10 @@ impl World {
         let histogram = shell_histogram.is_some();
         // The drum's pose once per step (its sine and cosine), not once per particle.
         let pose = drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega));
-        let couple = ball_wall.rolling == RollingModel::Liggghts;
         let wall = |contacts: &mut WallContacts, (i, slots): (usize, &mut [WallSlot; MAX_WALL_CONTACTS])| -> WallOut {
             let mut out = WallOut::default();
+            let params = wall_params(materials, ball_wall, material[i]);
+            let couple = params.rolling == RollingModel::Liggghts;
             contacts.clear();
             if let (Some(ds), Some(pose)) = (drum, &pose) {
                 ds.drum.contacts_with_pose(pos[i], radius[i], pose, contacts);
@@ -529,7 +593,7 @@ impl World {
                     // alone in any case. The power is recomputed below with the wall's rotation.
                     omega_j: DVec3::ZERO,
                 };
-                let mut f = contact_force(&g, ball_wall, &mut c.history, dt);
+                let mut f = contact_force(&g, params, &mut c.history, dt);
                 // LIGGGHTS' couple: the shell takes the reaction and the dissipation is the power
                 // of the pair, -tau . (omega_i - Omega). EDEM: no reaction, -tau . omega_i.
                 end_of_step_powers(&mut f, nrm, v_rel, v_pred);
@@ -663,6 +727,14 @@ impl World {
     /// Advances `n` steps (inside the world's thread pool, when it has one: entering the pool
     /// costs a hand-over between threads, so advance many steps per call).
     pub fn run(&mut self, n: u64) -> Result<()> {
+        if let Some(t) = &self.materials
+            && let Some((k, &m)) = self.material.iter().enumerate().find(|(_, m)| **m as usize >= t.n)
+        {
+            return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+                "particle {k} has material {m}, but the material table has {} materials",
+                t.n
+            ))));
+        }
         match self.pool.clone() {
             Some(pool) => pool.install(|| self.run_here(n)),
             None => self.run_here(n),

@@ -197,6 +197,28 @@ fn a_run_resumed_from_a_checkpoint_follows_the_uninterrupted_trajectory() {
 }
 
 #[test]
+fn each_material_pair_uses_its_own_parameters() {
+    // Materials 0 and 1: e = 0.35 within each, 0.6 between them, and 0.8 for material 1 on walls.
+    let (p00, p01) = (params(0.35, 0.0, 0.0, RollingModel::None), params(0.6, 0.0, 0.0, RollingModel::None));
+    let (w0, w1) = (params(0.35, 0.0, 0.0, RollingModel::None), params(0.8, 0.0, 0.0, RollingModel::None));
+    let mut w = zero_g(World::new(1.5e-6, p00, w0));
+    w.add_sphere(DVec3::new(-0.0126, 0.0, 0.1), DVec3::new(0.5, 0.0, 0.0), R, RHO, 0);
+    w.add_sphere(DVec3::new(0.0126, 0.0, 0.1), DVec3::new(-0.5, 0.0, 0.0), R, RHO, 1);
+    // A third ball of material 1, well away from the others, heading for a plane at z = 0.
+    w.add_sphere(DVec3::new(0.0, 0.2, 0.0126), DVec3::new(0.0, 0.0, -1.0), R, RHO, 1);
+    w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
+    assert!(w.set_materials(vec![vec![p00, p01], vec![p00, p00]], vec![w0, w1]).is_err(), "asymmetric table");
+    w.set_materials(vec![vec![p00, p01], vec![p01, p00]], vec![w0, w1]).unwrap();
+    w.run(1500).unwrap();
+    let rebound = w.vel[1].x - w.vel[0].x;
+    assert!((rebound / 0.6 - 1.0).abs() < 0.01, "pair 0-1: {rebound}");
+    assert!((w.vel[2].z / 0.8 - 1.0).abs() < 0.01, "material 1 on the wall: {}", w.vel[2].z);
+    // A particle whose material is outside the table is refused.
+    w.add_sphere(DVec3::new(0.0, 0.5, 0.5), DVec3::ZERO, R, RHO, 2);
+    assert!(w.run(1).is_err());
+}
+
+#[test]
 fn drum_triangulation_counts_and_radius() {
     let d = comminute_dem::walls::Drum::with_square_lifters(0.3, 0.3, 8, 0.01, 0.01).unwrap();
     let (v, t) = d.triangulate(0.3, 96);
