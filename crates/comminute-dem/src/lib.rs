@@ -18,6 +18,7 @@ pub mod error;
 pub mod events;
 pub mod mill;
 pub mod neighbor;
+pub mod progeny;
 pub mod scene;
 pub mod spectrum;
 pub mod walls;
