@@ -114,6 +114,15 @@ impl Default for ElasticMaterial {
     }
 }
 
+/// The share of a contact's loading energy taken by body `a` against body `b`: their
+/// compliances `(1 - nu^2) / E` in proportion, `c_a / (c_a + c_b)` (Hertz: each body's
+/// deformation, and so its stored energy, is proportional to its compliance). A steel ball on
+/// ore takes little of it.
+pub fn compliance_share(a: &ElasticMaterial, b: &ElasticMaterial) -> f64 {
+    let c = |m: &ElasticMaterial| (1.0 - m.poisson * m.poisson) / m.young_pa;
+    c(a) / (c(a) + c(b))
+}
+
 /// The normal (and matching tangential) contact law.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum NormalModel {

@@ -32,4 +32,10 @@ pub struct CollisionEvent {
     pub max_overlap_m: f64,
     /// Normal approach speed at first touch (m/s).
     pub impact_speed_m_s: f64,
+    /// Work of the normal contact force (elastic plus damping) over the loading phases of the
+    /// contact, while the overlap grows (J): the impact energy the two bodies receive, to be
+    /// split between them by their compliances ([`crate::contact::compliance_share`]). For a
+    /// binary collision it is `1/2 m* v_n^2`.
+    #[serde(default)]
+    pub e_loading_j: f64,
 }

@@ -1022,6 +1022,7 @@ mod tests {
             e_tangential_j: 0.5 * e_normal_j,
             max_overlap_m: 1e-5,
             impact_speed_m_s: 1.0,
+            e_loading_j: e_normal_j,
         }
     }
 

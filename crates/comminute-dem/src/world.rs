@@ -28,6 +28,7 @@ struct Contact {
     history: ContactHistory,
     e_normal: f64,
     e_tangential: f64,
+    e_loading: f64,
     max_overlap: f64,
     impact_speed: f64,
     t_start: f64,
@@ -43,7 +44,13 @@ impl Contact {
         *self = Contact { active: true, t_start: t, impact_speed: approach.max(0.0), ..Contact::default() };
     }
 
-    fn accumulate(&mut self, f: &ContactForces, overlap: f64, dt: f64) {
+    /// `approach_speed` is the normal approach speed at the end of the step (the work a force
+    /// evaluated in this step does over the kicks it acts in is its product with the end-of-step
+    /// velocity, as for the damping powers).
+    fn accumulate(&mut self, f: &ContactForces, overlap: f64, approach_speed: f64, dt: f64) {
+        if approach_speed > 0.0 {
+            self.e_loading += f.fn_total.max(0.0) * approach_speed * dt;
+        }
         self.e_normal += f.power_normal_w * dt;
         self.e_tangential += f.power_tangential_w * dt;
         self.max_overlap = self.max_overlap.max(overlap);
@@ -60,6 +67,7 @@ impl Contact {
             e_tangential_j: self.e_tangential,
             max_overlap_m: self.max_overlap,
             impact_speed_m_s: self.impact_speed,
+            e_loading_j: self.e_loading,
         }
     }
 }
@@ -524,7 +532,7 @@ impl World {
             let params = pair_params(materials, ball_ball, material[iu], material[ju]);
             let mut f = contact_force(&g, params, &mut c.history, dt);
             end_of_step_powers(&mut f, nrm, v_rel, v_pred);
-            c.accumulate(&f, overlap, dt);
+            c.accumulate(&f, overlap, -v_pred.dot(nrm), dt);
             c.tau_i = f.rolling_torque_i;
             c.tau_j = f.rolling_torque_j;
             PairOut {
@@ -597,7 +605,7 @@ impl World {
                 // LIGGGHTS' couple: the shell takes the reaction and the dissipation is the power
                 // of the pair, -tau . (omega_i - Omega). EDEM: no reaction, -tau . omega_i.
                 end_of_step_powers(&mut f, nrm, v_rel, v_pred);
-                c.accumulate(&f, wc.overlap_m, dt);
+                c.accumulate(&f, wc.overlap_m, -v_pred.dot(nrm), dt);
                 c.tau_i = f.rolling_torque_i;
                 c.tau_j = DVec3::ZERO;
                 c.wall_spin = if couple { wall_omega } else { DVec3::ZERO };

@@ -42,6 +42,10 @@ fn head_on_ball_ball_restitution_and_logged_energy() {
         let lost = ke0 - w.kinetic_energy();
         assert!((events[0].e_normal_j / lost - 1.0).abs() < 0.01, "logged {} vs lost {lost}", events[0].e_normal_j);
         assert!((events[0].impact_speed_m_s - 1.0).abs() < 1e-3);
+        // The work of the contact force while loading is the relative kinetic energy 1/2 m* v^2.
+        let m_star = 0.5 * RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+        let want = 0.5 * m_star * 1.0;
+        assert!((events[0].e_loading_j / want - 1.0).abs() < 0.01, "loading {} vs {want}", events[0].e_loading_j);
     }
 }
 
@@ -216,6 +220,18 @@ fn each_material_pair_uses_its_own_parameters() {
     // A particle whose material is outside the table is refused.
     w.add_sphere(DVec3::new(0.0, 0.5, 0.5), DVec3::ZERO, R, RHO, 2);
     assert!(w.run(1).is_err());
+}
+
+#[test]
+fn compliance_share_by_hand() {
+    use comminute_dem::contact::compliance_share;
+    // Steel (210 GPa, 0.3) on an ore (60 GPa, 0.25): 0.91/210 / (0.91/210 + 0.9375/60) = 0.217119.
+    let steel = ElasticMaterial { young_pa: 210e9, poisson: 0.3, density_kg_m3: 7800.0 };
+    let ore = ElasticMaterial { young_pa: 60e9, poisson: 0.25, density_kg_m3: 2700.0 };
+    let s = compliance_share(&steel, &ore);
+    assert!((s - 0.91 / 210.0 / (0.91 / 210.0 + 0.9375 / 60.0)).abs() < 1e-15);
+    assert!((s - 0.217119).abs() < 1e-6);
+    assert!((s + compliance_share(&ore, &steel) - 1.0).abs() < 1e-15);
 }
 
 #[test]

@@ -364,12 +364,22 @@ pub fn execute_mill(global: &Global, spec: &MillSpec, o: &MillRunOptions) -> Res
 }
 
 fn collisions_csv(events: &[comminute_dem::events::CollisionEvent]) -> String {
-    let mut csv = String::from("type,i,j,t_start_s,t_end_s,e_normal_j,e_tangential_j,max_overlap_m,impact_speed_m_s\n");
+    let mut csv = String::from(
+        "type,i,j,t_start_s,t_end_s,e_normal_j,e_tangential_j,max_overlap_m,impact_speed_m_s,e_loading_j\n",
+    );
     for e in events {
         let kind = if e.kind == CollisionKind::BallBall { "ball_ball" } else { "ball_wall" };
         csv.push_str(&format!(
-            "{kind},{},{},{},{},{:e},{:e},{:e},{}\n",
-            e.i, e.j, e.t_start_s, e.t_end_s, e.e_normal_j, e.e_tangential_j, e.max_overlap_m, e.impact_speed_m_s
+            "{kind},{},{},{},{},{:e},{:e},{:e},{},{:e}\n",
+            e.i,
+            e.j,
+            e.t_start_s,
+            e.t_end_s,
+            e.e_normal_j,
+            e.e_tangential_j,
+            e.max_overlap_m,
+            e.impact_speed_m_s,
+            e.e_loading_j
         ));
     }
     csv
