@@ -543,3 +543,23 @@ fn dem_run_resumes_a_scene_exactly_from_its_checkpoint() {
     let err = fails(&["dem", "run", half.to_str().unwrap(), "--resume", half.to_str().unwrap()]);
     assert!(err.contains("not a checkpoint"), "{err}");
 }
+
+#[test]
+fn dem_run_drop_weight_example_with_two_materials() {
+    // The 50 mm steel ball falls 0.2 m onto the ore particle: it arrives at sqrt(2 g h) and the
+    // ball-ore collision reports the loading work of the normal force.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dwt");
+    ok_json(&["dem", "run", "examples/dem-drop-weight.toml", "--out", out.to_str().unwrap(), "--collisions"]);
+    let csv = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
+    let bb: Vec<Vec<f64>> = csv
+        .lines()
+        .filter(|l| l.starts_with("ball_ball"))
+        .map(|l| l.split(',').skip(3).map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(!bb.is_empty(), "{csv}");
+    let impact = bb[0][5];
+    assert!((impact / (2.0f64 * 9.81 * 0.2).sqrt() - 1.0).abs() < 2e-3, "{impact}");
+    let e_loading = bb[0][6];
+    assert!(e_loading > 0.0 && e_loading.is_finite());
+}

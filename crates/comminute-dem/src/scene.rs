@@ -25,7 +25,28 @@ pub struct ParticleSpec {
     pub omega_rad_s: DVec3,
     /// Radius (m).
     pub radius_m: f64,
+    /// Material index: 0 = [`SceneSpec::particle_material`], `k >= 1` =
+    /// `SceneSpec::other_materials[k - 1]`.
+    pub material: u32,
 }
+
+/// Contact parameters of one pair of materials that differ from the scene's defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PairOverride {
+    /// First material index.
+    pub a: u32,
+    /// Second material index, or [`WALL`] for the walls.
+    pub b: u32,
+    /// Coefficient of restitution.
+    pub restitution: f64,
+    /// Static friction.
+    pub mu_s: f64,
+    /// Rolling friction.
+    pub mu_r: f64,
+}
+
+/// The walls, as the second member of a [`PairOverride`].
+pub const WALL: u32 = u32::MAX;
 
 /// A free-form scene.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -38,6 +59,10 @@ pub struct SceneSpec {
     pub particle_material: ElasticMaterial,
     /// Wall material.
     pub wall_material: ElasticMaterial,
+    /// Further particle materials (indices 1, 2, ...).
+    pub other_materials: Vec<ElasticMaterial>,
+    /// Pairs whose restitution and friction differ from the defaults below.
+    pub pair_overrides: Vec<PairOverride>,
     /// Coefficient of restitution (all pairs).
     pub restitution: f64,
     /// Static friction.
@@ -109,39 +134,73 @@ impl SceneSpec {
         if self.particles.is_empty() {
             return Err(DemError::Insertion("a scene needs at least one particle".into()));
         }
-        let mix = |b: &ElasticMaterial| -> Result<PairParams> {
-            let mut p = PairParams::mix(
-                &self.particle_material,
-                b,
-                self.restitution,
-                self.mu_s,
-                self.mu_r,
-                self.normal,
-                self.rolling,
-            )?;
+        let mats: Vec<ElasticMaterial> =
+            std::iter::once(self.particle_material).chain(self.other_materials.iter().copied()).collect();
+        let n = mats.len();
+        let coeffs = |a: u32, b: u32| {
+            self.pair_overrides
+                .iter()
+                .find(|o| (o.a == a && o.b == b) || (o.a == b && o.b == a))
+                .map_or((self.restitution, self.mu_s, self.mu_r), |o| (o.restitution, o.mu_s, o.mu_r))
+        };
+        let mix = |a: &ElasticMaterial, b: &ElasticMaterial, (e, mu_s, mu_r): (f64, f64, f64)| -> Result<PairParams> {
+            let mut p = PairParams::mix(a, b, e, mu_s, mu_r, self.normal, self.rolling)?;
             p.clip_normal = self.clip_normal;
             Ok(p)
         };
-        let bb = mix(&self.particle_material)?;
-        let bw = mix(&self.wall_material)?;
-        let r_min = self.particles.iter().map(|p| p.radius_m).fold(f64::INFINITY, f64::min);
+        for o in &self.pair_overrides {
+            if o.a as usize >= n || (o.b != WALL && o.b as usize >= n) {
+                return Err(DemError::Insertion(format!(
+                    "a pair override names material {} or {}, beyond the {n} materials",
+                    o.a, o.b
+                )));
+            }
+        }
+        let bb = mix(&mats[0], &mats[0], coeffs(0, 0))?;
+        let bw = mix(&mats[0], &self.wall_material, coeffs(0, WALL))?;
+        for (k, p) in self.particles.iter().enumerate() {
+            if p.material as usize >= n {
+                return Err(DemError::Insertion(format!(
+                    "particle {} has material {}, beyond the {n} materials",
+                    k + 1,
+                    p.material
+                )));
+            }
+        }
         let dt = match self.dt_s {
             Some(dt) => comminute_core::error::positive("time step dt_s", dt)?,
             None => {
                 comminute_core::error::positive("dt_fraction", self.dt_fraction)?;
-                self.dt_fraction * rayleigh_time(r_min, &self.particle_material)
+                let t_r = self
+                    .particles
+                    .iter()
+                    .map(|p| rayleigh_time(p.radius_m, &mats[p.material as usize]))
+                    .fold(f64::INFINITY, f64::min);
+                self.dt_fraction * t_r
             }
         };
         comminute_core::error::positive("duration_s", self.duration_s)?;
         let mut w = World::new(dt, bb, bw);
         w.set_threads(self.threads)?;
+        if n > 1 || !self.pair_overrides.is_empty() {
+            let pair = (0..n)
+                .map(|i| {
+                    (0..n).map(|j| mix(&mats[i], &mats[j], coeffs(i as u32, j as u32))).collect::<Result<Vec<_>>>()
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let wall = (0..n)
+                .map(|i| mix(&mats[i], &self.wall_material, coeffs(i as u32, WALL)))
+                .collect::<Result<Vec<_>>>()?;
+            w.set_materials(pair, wall)?;
+        }
         w.gravity = self.gravity;
         for (k, p) in self.particles.iter().enumerate() {
             if !(p.position_m.is_finite() && p.velocity_m_s.is_finite() && p.omega_rad_s.is_finite()) {
                 return Err(DemError::Insertion(format!("particle {}: non-finite position or velocity", k + 1)));
             }
             comminute_core::error::positive(&format!("particle {} radius", k + 1), p.radius_m)?;
-            let i = w.add_sphere(p.position_m, p.velocity_m_s, p.radius_m, self.particle_material.density_kg_m3, 0);
+            let m = &mats[p.material as usize];
+            let i = w.add_sphere(p.position_m, p.velocity_m_s, p.radius_m, m.density_kg_m3, p.material);
             w.omega[i] = p.omega_rad_s;
         }
         for i in 0..self.particles.len() {
@@ -232,17 +291,21 @@ mod tests {
                     velocity_m_s: DVec3::new(v, 0.0, 0.0),
                     omega_rad_s: DVec3::ZERO,
                     radius_m: r,
+                    material: 0,
                 },
                 ParticleSpec {
                     position_m: DVec3::new(0.013, 0.0, 0.0),
                     velocity_m_s: DVec3::new(-v, 0.0, 0.0),
                     omega_rad_s: DVec3::ZERO,
                     radius_m: r,
+                    material: 0,
                 },
             ],
             planes: Vec::new(),
             particle_material: ElasticMaterial::ct13_steel(),
             wall_material: ElasticMaterial::ct13_steel(),
+            other_materials: Vec::new(),
+            pair_overrides: Vec::new(),
             restitution: e,
             mu_s: 0.0,
             mu_r: 0.0,
@@ -269,6 +332,28 @@ mod tests {
         assert!((r.events[0].e_normal_j / lost - 1.0).abs() < 0.01);
         assert!((r.dissipated_j[0] / lost - 1.0).abs() < 0.01);
         assert_eq!(r.spectrum.ball_ball.events, 1);
+    }
+
+    #[test]
+    fn two_materials_with_their_own_pair_restitution() {
+        // A steel ball against an ore ball (60 GPa), e = 0.6 for that pair (0.35 otherwise).
+        let mut s = two_balls(0.5, 0.35);
+        s.other_materials.push(ElasticMaterial { young_pa: 60e9, poisson: 0.25, density_kg_m3: 2700.0 });
+        s.particles[1].material = 1;
+        s.pair_overrides.push(PairOverride { a: 1, b: 0, restitution: 0.6, mu_s: 0.0, mu_r: 0.0 });
+        let r = run_scene(&s, &mut |_| {}).unwrap();
+        let rebound = r.velocities_m_s[1].x - r.velocities_m_s[0].x;
+        assert!((rebound / 0.6 - 1.0).abs() < 0.01, "{rebound}");
+        // Momentum is conserved with the two densities.
+        let (m0, m1) = (7800.0, 2700.0);
+        let p = m0 * r.velocities_m_s[0].x + m1 * r.velocities_m_s[1].x;
+        assert!((p - (m0 - m1) * 0.5).abs() < 1e-9 * m0, "{p}");
+        // A material index beyond the list, or an override naming one, is refused.
+        s.particles[1].material = 2;
+        assert!(s.build().is_err());
+        s.particles[1].material = 1;
+        s.pair_overrides.push(PairOverride { a: 3, b: WALL, restitution: 0.5, mu_s: 0.0, mu_r: 0.0 });
+        assert!(s.build().is_err());
     }
 
     #[test]

@@ -157,10 +157,45 @@ impl ElasticToml {
     }
 }
 
+/// `[[material]]`: a further particle material, by name.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NamedMaterialToml {
+    /// Name used by `[[particle]] material` and `[[pair]]`.
+    pub name: String,
+    /// Young's modulus (GPa).
+    pub young_gpa: Option<f64>,
+    /// Shear modulus (GPa).
+    pub shear_modulus_gpa: Option<f64>,
+    /// Poisson ratio.
+    pub poisson: f64,
+    /// Density (kg/m3).
+    pub density_kg_m3: f64,
+}
+
+/// `[[pair]]`: restitution and friction of one pair of materials (`"particle"` is
+/// `[particle_material]`, `"wall"` the walls) that differ from `[contact]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairToml {
+    /// First material.
+    pub a: String,
+    /// Second material (or `"wall"`).
+    pub b: String,
+    /// Restitution (default: `[contact]`).
+    pub restitution: Option<f64>,
+    /// Static friction (default: `[contact]`).
+    pub mu_s: Option<f64>,
+    /// Rolling friction (default: `[contact]`).
+    pub mu_r: Option<f64>,
+}
+
 /// `[[particle]]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParticleToml {
+    /// Material name (default `"particle"`, the `[particle_material]`).
+    pub material: Option<String>,
     /// Diameter (mm).
     pub diameter_mm: f64,
     /// Centre (m).
@@ -195,6 +230,10 @@ struct DemToml {
     contact: Option<ContactToml>,
     particle_material: Option<ElasticToml>,
     wall_material: Option<ElasticToml>,
+    #[serde(default)]
+    material: Vec<NamedMaterialToml>,
+    #[serde(default)]
+    pair: Vec<PairToml>,
     #[serde(default)]
     particle: Vec<ParticleToml>,
     #[serde(default)]
@@ -285,12 +324,64 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
     let steel = ElasticMaterial::ct13_steel();
     let pm = raw.particle_material.as_ref().map(|m| m.build(path, "particle_material")).transpose()?.unwrap_or(steel);
     let wm = raw.wall_material.as_ref().map(|m| m.build(path, "wall_material")).transpose()?.unwrap_or(steel);
+    let mut names = vec!["particle".to_string()];
+    let mut others = Vec::new();
+    for (k, m) in raw.material.iter().enumerate() {
+        if names.contains(&m.name) || m.name == "wall" {
+            return Err(key_err(path, &format!("material[{k}].name"), format!("'{}' is already used", m.name)));
+        }
+        let e = ElasticToml {
+            young_gpa: m.young_gpa,
+            shear_modulus_gpa: m.shear_modulus_gpa,
+            poisson: m.poisson,
+            density_kg_m3: m.density_kg_m3,
+        };
+        others.push(e.build(path, &format!("material[{k}]"))?);
+        names.push(m.name.clone());
+    }
+    let index = |key: &str, name: &str, wall_ok: bool| -> Result<u32, IoError> {
+        if wall_ok && name == "wall" {
+            return Ok(comminute_dem::scene::WALL);
+        }
+        names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| i as u32)
+            .ok_or_else(|| key_err(path, key, format!("unknown material '{name}' (known: {})", names.join(", "))))
+    };
+    let mut pair_overrides = Vec::new();
+    for (k, p) in raw.pair.iter().enumerate() {
+        let o = comminute_dem::scene::PairOverride {
+            a: index(&format!("pair[{k}].a"), &p.a, false)?,
+            b: index(&format!("pair[{k}].b"), &p.b, true)?,
+            restitution: p.restitution.unwrap_or(contact.restitution),
+            mu_s: p.mu_s.unwrap_or(contact.mu_s),
+            mu_r: p.mu_r.unwrap_or(contact.mu_r),
+        };
+        if !(o.restitution > 0.0 && o.restitution <= 1.0) {
+            return Err(key_err(
+                path,
+                &format!("pair[{k}].restitution"),
+                format!("must lie in (0, 1], got {}", o.restitution),
+            ));
+        }
+        for (kk, v) in [("mu_s", o.mu_s), ("mu_r", o.mu_r)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(key_err(path, &format!("pair[{k}].{kk}"), format!("must be >= 0, got {v}")));
+            }
+        }
+        pair_overrides.push(o);
+    }
     let particles = raw
         .particle
         .iter()
         .enumerate()
         .map(|(k, p)| {
             Ok(ParticleSpec {
+                material: match &p.material {
+                    Some(name) => index(&format!("particle[{k}].material"), name, false)?,
+                    None => 0,
+                },
                 position_m: finite3(&format!("particle[{k}].position_m"), p.position_m)?,
                 velocity_m_s: finite3(&format!("particle[{k}].velocity_m_s"), p.velocity_m_s)?,
                 omega_rad_s: finite3(&format!("particle[{k}].omega_rad_s"), p.omega_rad_s)?,
@@ -316,6 +407,8 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
         planes,
         particle_material: pm,
         wall_material: wm,
+        other_materials: others,
+        pair_overrides,
         restitution: contact.restitution,
         mu_s: contact.mu_s,
         mu_r: contact.mu_r,
@@ -357,6 +450,31 @@ mod tests {
         }
         let m = parse_dem_config(Path::new("m.toml"), "version = 1\n[mill]\nspeed_fraction = 0.75\n").unwrap();
         assert!(matches!(m, DemConfig::Mill(ref x) if x.speed_fraction == 0.75 && x.diameter_m == 0.30));
+    }
+
+    #[test]
+    fn several_materials_and_pairs() {
+        let text = TWO.replace(
+            "[[particle]]\ndiameter_mm = 25\nposition_m = [0.013",
+            "[[material]]\nname = \"ore\"\nyoung_gpa = 60\npoisson = 0.25\ndensity_kg_m3 = 2700\n\
+             [[pair]]\na = \"ore\"\nb = \"particle\"\nrestitution = 0.6\n\
+             [[pair]]\na = \"ore\"\nb = \"wall\"\nmu_s = 0.5\n\
+             [[particle]]\nmaterial = \"ore\"\ndiameter_mm = 25\nposition_m = [0.013",
+        );
+        match parse_dem_config(Path::new("m.toml"), &text).unwrap() {
+            DemConfig::Scene(s) => {
+                assert_eq!(s.other_materials.len(), 1);
+                assert_eq!(s.particles[1].material, 1);
+                assert_eq!(s.pair_overrides[0].restitution, 0.6);
+                assert_eq!(s.pair_overrides[1].b, comminute_dem::scene::WALL);
+                assert_eq!(s.pair_overrides[1].restitution, 0.35, "the default from [contact]");
+            }
+            other => panic!("{other:?}"),
+        }
+        let e = parse_dem_config(Path::new("m.toml"), &text.replace("material = \"ore\"", "material = \"gold\""))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("particle[1].material") && e.contains("gold"), "{e}");
     }
 
     #[test]
