@@ -21,6 +21,7 @@ pub mod neighbor;
 pub mod progeny;
 pub mod scene;
 pub mod spectrum;
+pub mod strength;
 pub mod walls;
 pub mod world;
 
