@@ -179,7 +179,6 @@ impl SceneSpec {
                 self.dt_fraction * t_r
             }
         };
-        comminute_core::error::positive("duration_s", self.duration_s)?;
         let mut w = World::new(dt, bb, bw);
         w.set_threads(self.threads)?;
         if n > 1 || !self.pair_overrides.is_empty() {
@@ -230,6 +229,7 @@ pub fn run_scene(spec: &SceneSpec, progress: &mut dyn FnMut(f64)) -> Result<Scen
 /// initial state. A resumed run continues exactly the trajectory of an uninterrupted one; its
 /// measuring window starts at `max(spec.measure_from_s, start time)`.
 pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn FnMut(f64)) -> Result<SceneResult> {
+    comminute_core::error::positive("duration_s", spec.duration_s)?;
     let mut w = match start {
         Some(mut w) => {
             w.set_threads(spec.threads)?;
@@ -241,7 +241,6 @@ pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn
     // Whole steps covering the duration (a duration that is a whole number of steps up to
     // rounding gives exactly that number).
     let steps = (spec.duration_s / w.dt * (1.0 - 1e-12)).ceil() as u64;
-    comminute_core::error::positive("duration_s", spec.duration_s)?;
     let ke0 = w.kinetic_energy();
     let pe0 = w.potential_energy();
     let t0 = Instant::now();

@@ -9,9 +9,9 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use comminute_breakage::special::norm_inv;
 use comminute_core::material::builtin_material;
 use comminute_core::{Material, SieveSeries};
+use comminute_mechanistic::spectrum::lognormal_energies;
 use comminute_mechanistic::{
     CollisionEnvironment, CollisionType, ContactGeometry, MechanisticModel, ModelOptions, RateOptions, class_rates,
 };
@@ -20,15 +20,10 @@ use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main, meas
 const HOLDUP_KG: f64 = 4.47;
 const TIMES_S: [f64; 7] = [0.0, 60.0, 120.0, 300.0, 600.0, 1200.0, 1800.0];
 
-/// `n` deterministic quantiles of a lognormal with median `med` and log-spread `s`.
-fn lognormal(med: f64, s: f64, n: usize) -> Vec<f64> {
-    (0..n).map(|k| med * (s * norm_inv((k as f64 + 0.5) / n as f64)).exp()).collect()
-}
-
 fn lab_mill() -> CollisionEnvironment {
     let bb = CollisionType::from_samples(
         "ball-ball",
-        &lognormal(4e-4, 1.6, 4000),
+        &lognormal_energies(4e-4, 1.6, 4000),
         1e-4,
         13000.0,
         10,
@@ -37,7 +32,7 @@ fn lab_mill() -> CollisionEnvironment {
     .unwrap();
     let bw = CollisionType::from_samples(
         "ball-wall",
-        &lognormal(5e-4, 1.8, 4000),
+        &lognormal_energies(5e-4, 1.8, 4000),
         1e-4,
         5000.0,
         10,

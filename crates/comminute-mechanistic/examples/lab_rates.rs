@@ -3,22 +3,18 @@
 
 use std::time::Instant;
 
-use comminute_breakage::special::norm_inv;
 use comminute_core::SieveSeries;
 use comminute_core::material::builtin_materials;
+use comminute_mechanistic::spectrum::lognormal_energies;
 use comminute_mechanistic::{
     CollisionEnvironment, CollisionType, ContactGeometry, MechanisticModel, ModelOptions, RateOptions, class_rates,
     fit_austin_rates,
 };
 
-fn lognormal(med: f64, s: f64, n: usize) -> Vec<f64> {
-    (0..n).map(|k| med * (s * norm_inv((k as f64 + 0.5) / n as f64)).exp()).collect()
-}
-
 fn main() {
     let bb = CollisionType::from_samples(
         "ball-ball",
-        &lognormal(4e-4, 1.6, 4000),
+        &lognormal_energies(4e-4, 1.6, 4000),
         1e-4,
         13000.0,
         10,
@@ -27,7 +23,7 @@ fn main() {
     .unwrap();
     let bw = CollisionType::from_samples(
         "ball-wall",
-        &lognormal(5e-4, 1.8, 4000),
+        &lognormal_energies(5e-4, 1.8, 4000),
         1e-4,
         5000.0,
         10,

@@ -8,9 +8,9 @@
 
 use std::time::Instant;
 
-use comminute_breakage::special::norm_inv;
 use comminute_core::SieveSeries;
 use comminute_core::material::builtin_materials;
+use comminute_mechanistic::spectrum::lognormal_energies;
 use comminute_mechanistic::{CollisionEnvironment, CollisionType, ContactGeometry, MechanisticModel, ModelOptions};
 use rayon::prelude::*;
 
@@ -22,10 +22,6 @@ const CLASSES: usize = 13;
 const ENERGY_FACTORS: usize = 4;
 const FREQUENCY_FACTORS: usize = 5;
 
-fn lognormal(med: f64, s: f64, n: usize) -> Vec<f64> {
-    (0..n).map(|k| med * (s * norm_inv((k as f64 + 0.5) / n as f64)).exp()).collect()
-}
-
 /// `count` factors from 0.5 to 2, uniform in log.
 fn factors(count: usize) -> Vec<f64> {
     (0..count).map(|k| (2f64.ln() * (2.0 * k as f64 / (count - 1) as f64 - 1.0)).exp()).collect()
@@ -36,7 +32,7 @@ fn factors(count: usize) -> Vec<f64> {
 fn environment(fe: f64, ff: f64) -> CollisionEnvironment {
     let bb = CollisionType::from_samples(
         "ball-ball",
-        &lognormal(4e-4 * fe, 1.6, 4000),
+        &lognormal_energies(4e-4 * fe, 1.6, 4000),
         1e-4,
         13000.0 * ff,
         10,
@@ -45,7 +41,7 @@ fn environment(fe: f64, ff: f64) -> CollisionEnvironment {
     .unwrap();
     let bw = CollisionType::from_samples(
         "ball-wall",
-        &lognormal(5e-4 * fe, 1.8, 4000),
+        &lognormal_energies(5e-4 * fe, 1.8, 4000),
         1e-4,
         5000.0 * ff,
         10,

@@ -49,11 +49,11 @@ pub(crate) struct Level {
     u: Vec<Vec<f64>>,
 }
 
-fn build_level(model: &MechanisticModel, dt: f64, first: usize) -> Result<Level> {
+fn build_level(model: &MechanisticModel, dt: f64) -> Result<Level> {
     let nb = model.n() - 1;
     let mut p = vec![Vec::new(); nb];
     let mut u = vec![Vec::new(); nb];
-    for i in first..nb {
+    for i in 0..nb {
         let k = model.class_len(i);
         let l = model.linear_operator(i);
         let a = DMatrix::from_fn(k, k, |r, c| if r == c { 1.0 } else { 0.0 } - D * dt * l[r * k + c]);
@@ -143,7 +143,7 @@ impl LevelCache {
         if let Some(l) = self.levels.lock().map_err(|_| poisoned())?.get(&m) {
             return Ok(l.clone());
         }
-        let l = Arc::new(build_level(model, (m as f64).exp2(), 0)?);
+        let l = Arc::new(build_level(model, (m as f64).exp2())?);
         self.levels.lock().map_err(|_| poisoned())?.insert(m, l.clone());
         Ok(l)
     }

@@ -20,11 +20,19 @@
 //!   `E_0`. When the table is coarse, [`CollisionType::from_cdf_refined`] first interpolates
 //!   `F` linearly in `ln E` onto `bins_per_decade` sub-intervals per decade.
 
+use comminute_breakage::special::norm_inv;
 use comminute_core::CoreError;
 use comminute_core::error::positive;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{MechError, Result};
+
+/// `n` collision energies (J) that sample a lognormal spectrum of median `median_j` (J) and
+/// log-spread `log_spread` deterministically, at the quantiles `(k + 1/2) / n`: a synthetic
+/// collision environment for studies, benchmarks and tests when no DEM spectrum is at hand.
+pub fn lognormal_energies(median_j: f64, log_spread: f64, n: usize) -> Vec<f64> {
+    (0..n).map(|k| median_j * (log_spread * norm_inv((k as f64 + 0.5) / n as f64)).exp()).collect()
+}
 
 /// Elastic stiffness `K = Y / (1 - nu^2)` (Pa) of a body of Young's modulus `young_pa` and
 /// Poisson ratio `poisson`.

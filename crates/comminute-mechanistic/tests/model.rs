@@ -7,21 +7,16 @@
 
 use comminute_breakage::energy::beta_family;
 use comminute_breakage::matrix::BreakageMatrix;
-use comminute_breakage::special::norm_inv;
 use comminute_breakage::t10::TavaresT10;
 use comminute_core::material::builtin_material;
 use comminute_core::{Material, SieveSeries, SizeDistribution};
 use comminute_mechanistic::capture::capture;
+use comminute_mechanistic::spectrum::lognormal_energies;
 use comminute_mechanistic::{
     BedCompression, CollisionEnvironment, CollisionType, ContactGeometry, Discretisation, MechanisticModel,
     ModelOptions,
 };
 use proptest::prelude::*;
-
-/// Deterministic lognormal "DEM" energies: median `med_j`, log-spread `s`, `n` events.
-fn lognormal_energies(med_j: f64, s: f64, n: usize) -> Vec<f64> {
-    (0..n).map(|k| med_j * (s * norm_inv((k as f64 + 0.5) / n as f64)).exp()).collect()
-}
 
 /// A lab-mill-like environment: ball-ball and ball-wall spectra with a median near 0.5 mJ and
 /// a long tail, 13,000 + 5,000 collisions per second above 0.1 mJ.
