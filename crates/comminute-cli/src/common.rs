@@ -122,6 +122,28 @@ pub fn json(v: &serde_json::Value) -> Result<String> {
     Ok(serde_json::to_string_pretty(v)? + "\n")
 }
 
+/// A progress bar over a fraction done (set with [`progress_update`]), labelled `label`
+/// (e.g. `"DEM "`), or none when `quiet`.
+pub fn progress_bar(label: &str, quiet: bool) -> Option<indicatif::ProgressBar> {
+    (!quiet).then(|| {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(&format!(
+                "{label}{{spinner}} [{{elapsed_precise}}] {{bar:40}} {{percent:>3}}% ETA {{eta}}"
+            ))
+            .expect("valid template"),
+        );
+        b
+    })
+}
+
+/// Sets `bar` to the fraction `f` done.
+pub fn progress_update(bar: &Option<indicatif::ProgressBar>, f: f64) {
+    if let Some(b) = bar {
+        b.set_position((f * 1000.0) as u64);
+    }
+}
+
 /// Writes `text` atomically to `path`.
 pub fn write_file(path: &Path, text: &str) -> Result<()> {
     comminute_io::atomic::write_atomic(path, text.as_bytes())?;

@@ -11,7 +11,7 @@ use comminute_dem::spectrum::liggghts_reference;
 use serde_json::json;
 
 use crate::Global;
-use crate::common::{json, num, write_file};
+use crate::common::{json, num, progress_bar, progress_update, write_file};
 
 /// DEM commands.
 #[derive(Subcommand, Debug)]
@@ -27,15 +27,8 @@ pub enum DemCommand {
 pub struct RunArgs {
     /// The configuration (TOML; see examples/dem-*.toml).
     pub config: PathBuf,
-    /// Output folder (summary.json, spectrum.csv, collisions.csv with --collisions).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Also write every collision to collisions.csv.
-    #[arg(long)]
-    pub collisions: bool,
-    /// VTK snapshots every this many seconds of the measuring window (mills; needs --out).
-    #[arg(long)]
-    pub vtk_every_s: Option<f64>,
+    #[command(flatten)]
+    pub output: OutputArgs,
     /// Threads (a scene's `[run] threads` otherwise; 1 for mills).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -46,6 +39,21 @@ pub struct RunArgs {
     /// and run `duration_s` more.
     #[arg(long, value_name = "FILE.json")]
     pub resume: Option<PathBuf>,
+}
+
+/// Output options of `dem mill` and `dem run`.
+#[derive(Args, Debug, Clone)]
+pub struct OutputArgs {
+    /// Output folder for summary.json, spectrum.csv (and collisions.csv with --collisions).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write every collision (of the measuring window, for mills) to collisions.csv.
+    #[arg(long)]
+    pub collisions: bool,
+    /// Write VTK (.vtu) snapshots of the balls and the drum every this many seconds of the
+    /// measuring window, to OUT/vtk/ (mills; needs --out).
+    #[arg(long)]
+    pub vtk_every_s: Option<f64>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -113,19 +121,8 @@ pub struct MillArgs {
     /// Threads of the contact loops (results are identical for any number).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
-    /// Output folder for summary.json, spectrum.csv (and collisions.csv with --collisions).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Also write every collision of the window to collisions.csv.
-    #[arg(long)]
-    pub collisions: bool,
-    /// Write VTK (.vtu) snapshots of the balls and the drum every this many seconds of the
-    /// measuring window, to OUT/vtk/ (needs --out).
-    #[arg(long)]
-    pub vtk_every_s: Option<f64>,
-    /// No progress bar.
-    #[arg(long)]
-    pub quiet: bool,
+    #[command(flatten)]
+    pub output: OutputArgs,
 }
 
 pub fn run(global: &Global, cmd: &DemCommand) -> Result<String> {
@@ -214,50 +211,17 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
     }
     let mill_json = serde_json::json!({"diameter_m": a.diameter_m, "length_m": a.length_m, "speed_fraction": a.speed_fraction,
         "filling": a.filling, "ball_mm": a.ball_mm, "lifters": format!("{:?}", a.lifters).to_lowercase()});
-    let o = MillRunOptions {
-        out: a.out.clone(),
-        quiet: a.quiet,
-        collisions: a.collisions,
-        vtk_every_s: a.vtk_every_s,
-        mill_json,
-    };
-    execute_mill(global, &spec, &o)
+    execute_mill(global, &spec, &a.output, &mill_json)
 }
 
-/// Output options of a mill run.
-pub struct MillRunOptions {
-    /// Output folder.
-    pub out: Option<PathBuf>,
-    /// No progress bar.
-    pub quiet: bool,
-    /// Write collisions.csv.
-    pub collisions: bool,
-    /// VTK snapshot interval (s).
-    pub vtk_every_s: Option<f64>,
-    /// The mill's parameters for the summary.
-    pub mill_json: serde_json::Value,
-}
-
-/// Runs a mill and writes/prints its results (shared by `dem mill` and `dem run`).
-pub fn execute_mill(global: &Global, spec: &MillSpec, o: &MillRunOptions) -> Result<String> {
+/// Runs a mill and writes/prints its results (shared by `dem mill` and `dem run`); `mill_json`
+/// describes the mill in the summary.
+pub fn execute_mill(global: &Global, spec: &MillSpec, o: &OutputArgs, mill_json: &serde_json::Value) -> Result<String> {
     if let Some(out) = &o.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
-    let bar = if o.quiet {
-        None
-    } else {
-        let b = indicatif::ProgressBar::new(1000);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {percent:>3}% ETA {eta}")
-                .expect("valid template"),
-        );
-        Some(b)
-    };
-    let mut progress = |f: f64| {
-        if let Some(b) = &bar {
-            b.set_position((f * 1000.0) as u64);
-        }
-    };
+    let bar = progress_bar("", o.quiet);
+    let mut progress = |f: f64| progress_update(&bar, f);
     let r = match (o.vtk_every_s, &o.out) {
         (Some(every), Some(out)) => {
             if !(every.is_finite() && every > 0.0) {
@@ -290,7 +254,7 @@ pub fn execute_mill(global: &Global, spec: &MillSpec, o: &MillRunOptions) -> Res
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let sum = summary(&r, &o.mill_json);
+    let sum = summary(&r, mill_json);
     if let Some(out) = &o.out {
         write_file(&out.join("spectrum.csv"), &r.spectrum.csv(&r.spectrum.default_grid()))?;
         if o.collisions {
@@ -397,20 +361,13 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             }
             let mut spec = crate::commands::simulate::mill_spec(&m);
             spec.threads = a.threads.unwrap_or(1);
-            let o = MillRunOptions {
-                out: a.out.clone(),
-                quiet: a.quiet,
-                collisions: a.collisions,
-                vtk_every_s: a.vtk_every_s,
-                mill_json: serde_json::to_value(&m)?,
-            };
-            execute_mill(global, &spec, &o)
+            execute_mill(global, &spec, &a.output, &serde_json::to_value(&m)?)
         }
         DemConfig::Scene(mut scene) => {
             if let Some(t) = a.threads {
                 scene.threads = t;
             }
-            if a.vtk_every_s.is_some() {
+            if a.output.vtk_every_s.is_some() {
                 bail!("--vtk-every-s is for mills in this version");
             }
             let start = match &a.resume {
@@ -455,10 +412,10 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 "particles": r.positions_m.iter().zip(&r.velocities_m_s).zip(&r.omega_rad_s).map(|((p, v), w)| json!({
                     "position_m": v3(p), "velocity_m_s": v3(v), "omega_rad_s": v3(w)})).collect::<Vec<_>>(),
             });
-            if let Some(out) = &a.out {
+            if let Some(out) = &a.output.out {
                 std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
                 write_file(&out.join("spectrum.csv"), &s.csv(&s.default_grid()))?;
-                if a.collisions {
+                if a.output.collisions {
                     write_file(&out.join("collisions.csv"), &collisions_csv(&r.events))?;
                 }
                 write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::Global;
-use crate::common::{find_material, json, num};
+use crate::common::{find_material, json, num, progress_bar, progress_update};
 
 /// Options of `simulate`.
 #[derive(Args, Debug)]
@@ -113,21 +113,8 @@ pub fn mill_spec(m: &MillToml) -> MillSpec {
 /// Runs the DEM of `m` (single thread), with a progress bar unless `quiet`.
 pub fn dem_record(m: &MillToml, quiet: bool) -> Result<DemRecord> {
     let spec = mill_spec(m);
-    let bar = (!quiet).then(|| {
-        let b = indicatif::ProgressBar::new(1000);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "DEM {spinner} [{elapsed_precise}] {bar:40} {percent:>3}% ETA {eta}",
-            )
-            .expect("valid template"),
-        );
-        b
-    });
-    let mut progress = |f: f64| {
-        if let Some(b) = &bar {
-            b.set_position((f * 1000.0) as u64);
-        }
-    };
+    let bar = progress_bar("DEM ", quiet);
+    let mut progress = |f: f64| progress_update(&bar, f);
     let r = run_mill(&spec, &mut progress).context("DEM of the mill")?;
     if let Some(b) = &bar {
         b.finish_and_clear();

@@ -149,10 +149,26 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         );
     }
     let dems: Vec<(DemRecord, bool)> = mills.par_iter().map(|m| cached_dem(m, &cache)).collect::<Result<_>>()?;
-    let dem_of = |m: &MillToml| &dems[mills.iter().position(|x| x == m).expect("every mill was run")].0;
+    let mill_index = |m: &MillToml| mills.iter().position(|x| x == m).expect("every mill was run");
+    let dem_of = |m: &MillToml| &dems[mill_index(m)].0;
+    // Median collision energy of each mill's events above the cut-off (once per mill, not per
+    // material).
+    let medians: Vec<Option<f64>> = dems
+        .iter()
+        .map(|(dem, _)| {
+            let mut all: Vec<f64> = dem
+                .energies_ball_ball_j
+                .iter()
+                .chain(&dem.energies_ball_wall_j)
+                .copied()
+                .filter(|e| *e >= dem.cutoff_j)
+                .collect();
+            all.sort_by(f64::total_cmp);
+            (!all.is_empty()).then(|| all[all.len() / 2])
+        })
+        .collect();
     // Reference rates per material.
     let mut materials: Vec<String> = points.iter().map(|p| p.material.clone()).collect();
-    materials.dedup();
     materials.sort();
     materials.dedup();
     let solve = |mill: &MillToml, name: &str| -> Result<(Mechanistic, f64, Option<f64>)> {
@@ -162,10 +178,23 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         let h = holdup_kg(&c, mill, &mat)?;
         Ok((mechanistic(&c, &mat, &env, h)?, h, power))
     };
-    let refs: Vec<(String, Mechanistic)> =
-        materials.par_iter().map(|m| solve(&cfg.mill, m).map(|r| (m.clone(), r.0))).collect::<Result<_>>()?;
     let results: Vec<(Mechanistic, f64, Option<f64>)> =
         points.par_iter().map(|p| solve(&p.mill, &p.material)).collect::<Result<_>>()?;
+    // The reference condition of each material: a grid point when the grid holds it (the
+    // model is deterministic, so that is the same result), else solved here.
+    let at_reference = |m: &str| points.iter().position(|p| p.mill == cfg.mill && p.material == m);
+    let extra_refs: Vec<(String, Mechanistic)> = materials
+        .par_iter()
+        .filter(|m| at_reference(m).is_none())
+        .map(|m| solve(&cfg.mill, m).map(|r| (m.clone(), r.0)))
+        .collect::<Result<_>>()?;
+    let refs: Vec<(String, &Mechanistic)> = materials
+        .iter()
+        .map(|m| match at_reference(m) {
+            Some(i) => (m.clone(), &results[i].0),
+            None => (m.clone(), &extra_refs.iter().find(|r| &r.0 == m).expect("solved above").1),
+        })
+        .collect();
     let ref_cond = conditions(&cfg.mill)?;
     let s1 = |m: &Mechanistic| k_at_1mm(m);
     let austin_s1 = |m: &Mechanistic| m.austin.as_ref().ok().map(|f| f.s1_per_min.value);
@@ -209,9 +238,9 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     let mut json_rows = Vec::new();
     let mut plot_pts: Vec<(String, f64, f64)> = Vec::new();
     for (p, (mech, h, power)) in points.iter().zip(&results) {
-        let dem = dem_of(&p.mill);
-        let cached = dems[mills.iter().position(|x| x == &p.mill).expect("run")].1;
-        let reference = &refs.iter().find(|r| r.0 == p.material).expect("reference run").1;
+        let k = mill_index(&p.mill);
+        let (dem, cached) = (&dems[k].0, dems[k].1);
+        let reference = refs.iter().find(|r| r.0 == p.material).expect("reference run").1;
         let target = conditions(&p.mill)?;
         let ratio = |model| ScaleUp::new(ref_cond, target, model).map(|s| (s.ratio(), s.in_validity_range()));
         let (austin_r, austin_ok) = ratio(ScaleUpModel::Austin)?;
@@ -219,15 +248,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         let (hf_i, _) = ratio(ScaleUpModel::HerbstFuerstenau(HfFilling::InterstitialHoldup))?;
         let pm = power.map(|w| w / h);
         let env_freq = dem.frequency_ball_ball_per_s + dem.frequency_ball_wall_per_s;
-        let mut all: Vec<f64> = dem
-            .energies_ball_ball_j
-            .iter()
-            .chain(&dem.energies_ball_wall_j)
-            .copied()
-            .filter(|e| *e >= dem.cutoff_j)
-            .collect();
-        all.sort_by(f64::total_cmp);
-        let median = (!all.is_empty()).then(|| all[all.len() / 2]);
+        let median = medians[k];
         let fit = mech.austin.as_ref().ok();
         let s1_ratio = s1(mech).zip(s1(reference)).map(|(a, b)| a / b);
         let austin_ratio_fit = austin_s1(mech).zip(austin_s1(reference)).map(|(a, b)| a / b);
