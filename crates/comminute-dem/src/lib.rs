@@ -13,7 +13,9 @@
 
 #![warn(missing_docs)]
 
+pub mod breakage;
 pub mod contact;
+pub mod dwt;
 pub mod error;
 pub mod events;
 pub mod mill;

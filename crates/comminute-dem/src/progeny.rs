@@ -6,12 +6,16 @@
 //! The progeny's cumulative mass fraction finer than `x` is King's `P(x) = t_n(t10, alpha)` at
 //! `n = D / x` (`D` the parent's diameter; `P(D) = 1`, `P -> 0` as `x -> 0`). Between `D` and the
 //! cut-off the sizes are cut into classes of ratio `2^(1 / classes_per_octave)`; class `k` gets the
-//! mass `M [P(x_k) - P(x_{k+1})]` plus what the coarser class could not place, and is filled with
-//! spheres whose diameters are drawn log-uniformly inside the class while the next one still fits;
-//! the rest of the class mass carries down to the next class. What is left below the cut-off is
-//! the fines mass, `M` minus the spheres' masses, so mass is conserved to rounding. The progeny's
-//! mass distribution therefore follows `P` class by class, within one sphere's mass per class
-//! (which carries to the next, finer class).
+//! mass `M [P(x_k) - P(x_{k+1})]` in expectation: it is filled with spheres whose diameters are drawn inside the class by number from King's curve (on 8
+//! sub-intervals) while the next one still fits;
+//! the sphere that does not fit is placed with probability (mass left) / (its mass) (unless the
+//! spheres would then outweigh the parent). The classes are independent (no mass carries from
+//! one to the next: a carry would be biased, since a negative one cannot be paid back by a
+//! class that places nothing). The fines mass is `M` minus the spheres' masses, so mass is
+//! conserved to rounding and the fines are right in expectation. The progeny's mass distribution
+//! follows `P` class by class within one sphere's mass, and in expectation closely, even in
+//! the coarse classes that hold less than one sphere's mass per event (a single parent's t_2 of
+//! King's curve, ~5 % coarser than D/2, is below the 12.5 % of one D/2 sphere).
 //!
 //! # Placement
 //! Spheres are placed from the largest down at random points of the parent's volume where they
@@ -150,32 +154,44 @@ pub fn generate_progeny<R: rand::Rng + ?Sized>(spec: &ProgenySpec, rng: &mut R) 
     let passing = |x: f64| king_passing(x / d0, spec.t10, spec.alpha);
     let mut diameters = Vec::new();
     let mut placed_mass = 0.0;
-    let mut carry = 0.0;
     for w in bounds.windows(2) {
         let (hi, lo) = (w[0], w[1]);
-        let mut budget = m0 * (passing(hi) - passing(lo)) + carry;
+        let mut budget = m0 * (passing(hi) - passing(lo));
+        // Sizes inside the class follow King's curve by number: sub-interval s (of SUB, equal in
+        // ln d) is picked with probability proportional to its mass over its mean sphere mass,
+        // then the size is log-uniform inside it.
         let (ln_lo, ln_hi) = (lo.ln(), hi.ln());
-        loop {
-            // A diameter drawn log-uniformly in the class; it must fit in what is left.
-            let d = (ln_lo + (ln_hi - ln_lo) * rng.random::<f64>()).exp();
-            let m = sphere_mass(rho, d);
-            if m > budget {
-                // Try the smallest size of the class before giving up on this class.
-                let m_lo = sphere_mass(rho, lo);
-                if m_lo <= budget {
-                    let d_fit = (budget / (rho * std::f64::consts::PI / 6.0)).cbrt().clamp(lo, hi);
-                    let m_fit = sphere_mass(rho, d_fit);
-                    diameters.push(d_fit);
-                    placed_mass += m_fit;
-                    budget -= m_fit;
-                }
-                break;
-            }
-            diameters.push(d);
-            placed_mass += m;
-            budget -= m;
+        let step = (ln_hi - ln_lo) / SUB as f64;
+        let mut cum = [0.0; SUB + 1];
+        for k in 0..SUB {
+            let (a, b) = ((ln_lo + step * k as f64).exp(), (ln_lo + step * (k + 1) as f64).exp());
+            let mid = (a * b).sqrt();
+            cum[k + 1] = cum[k] + (passing(b) - passing(a)).max(0.0) / (mid * mid * mid);
         }
-        carry = budget.max(0.0);
+        loop {
+            let d = if cum[SUB] > 0.0 {
+                let u = rng.random::<f64>() * cum[SUB];
+                let k = cum[1..].iter().position(|&c| u < c).unwrap_or(SUB - 1);
+                (ln_lo + step * (k as f64 + rng.random::<f64>())).exp()
+            } else {
+                (ln_lo + (ln_hi - ln_lo) * rng.random::<f64>()).exp()
+            };
+            let m = sphere_mass(rho, d);
+            if m <= budget && placed_mass + m <= m0 {
+                diameters.push(d);
+                placed_mass += m;
+                budget -= m;
+                continue;
+            }
+            // The class's last sphere does not fit in what is left: it is placed with
+            // probability budget / m, so that the class gets its mass in expectation (unless
+            // the spheres would then outweigh the parent).
+            if budget > 0.0 && placed_mass + m <= m0 && rng.random::<f64>() * m < budget {
+                diameters.push(d);
+                placed_mass += m;
+            }
+            break;
+        }
     }
     // Largest first, then place.
     diameters.sort_by(|a, b| b.total_cmp(a));
@@ -220,6 +236,9 @@ pub fn generate_progeny<R: rand::Rng + ?Sized>(spec: &ProgenySpec, rng: &mut R) 
         overlapping,
     })
 }
+
+/// Sub-intervals per size class for the sizes' distribution inside the class.
+const SUB: usize = 8;
 
 /// Spheres placed with overlap checks (the largest ones); the rest are placed at random points
 /// of the parent's volume without checks.
@@ -290,11 +309,12 @@ mod tests {
     #[test]
     fn progeny_size_distribution_follows_king_over_many_events() {
         // Averaged over events, the mass finer than D/n (spheres + fines) matches King's t_n
-        // within a few percent of the mass, at n = 2, 4 and 10 (sizes above the cut-off, D/13.3).
+        // within 1 % of the mass, at n = 1.5, 2, 4 and 10 (sizes above the cut-off, D/13.3),
+        // including the coarse end where one event holds less than one sphere's mass.
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
         let s = spec(0.25);
-        let ns = [2.0, 4.0, 10.0];
-        let mut finer = [0.0; 3];
+        let ns = [1.5, 2.0, 4.0, 10.0];
+        let mut finer = [0.0; 4];
         let events = 400;
         let mut total = 0.0;
         for _ in 0..events {
@@ -311,7 +331,7 @@ mod tests {
             let got = finer[k] / total;
             let want = king_passing(1.0 / n, s.t10, s.alpha);
             eprintln!("t_{n}: progeny {got:.4}, King {want:.4}");
-            assert!((got - want).abs() < 0.015, "t_{n}: {got} vs King {want}");
+            assert!((got - want).abs() < 0.01, "t_{n}: {got} vs King {want}");
         }
     }
 

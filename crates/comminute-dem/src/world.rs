@@ -23,8 +23,12 @@ pub const MAX_WALL_CONTACTS: usize = 6;
 
 /// Bookkeeping of one contact while it lasts.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
-struct Contact {
-    active: bool,
+pub(crate) struct Contact {
+    pub(crate) active: bool,
+    /// The pair overlapped when one of them was born from a breakage: no forces until the two
+    /// first separate (see [`crate::breakage`]).
+    #[serde(default)]
+    pub(crate) excluded: bool,
     history: ContactHistory,
     e_normal: f64,
     e_tangential: f64,
@@ -56,7 +60,7 @@ impl Contact {
         self.max_overlap = self.max_overlap.max(overlap);
     }
 
-    fn event(&self, kind: CollisionKind, i: u32, j: u32, t_end: f64) -> CollisionEvent {
+    pub(crate) fn event(&self, kind: CollisionKind, i: u32, j: u32, t_end: f64) -> CollisionEvent {
         CollisionEvent {
             kind,
             i,
@@ -73,12 +77,12 @@ impl Contact {
 }
 
 #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
-struct WallSlot {
-    wall_id: u32,
-    contact: Contact,
+pub(crate) struct WallSlot {
+    pub(crate) wall_id: u32,
+    pub(crate) contact: Contact,
 }
 
-const FREE: u32 = u32::MAX;
+pub(crate) const FREE: u32 = u32::MAX;
 
 /// What one ball-ball pair gives in a force evaluation.
 #[derive(Debug, Clone, Copy, Default)]
@@ -92,6 +96,10 @@ struct PairOut {
     /// The contact ended this step (its event is logged, and the contact closed, in the
     /// sequential sum).
     ended: bool,
+    /// An excluded pair separated: it interacts from now on.
+    released: bool,
+    /// Power of the normal force on the approach while loading (W), for the breakage energy.
+    load_w: f64,
 }
 
 /// What the walls give one particle in a force evaluation.
@@ -111,6 +119,8 @@ struct WallOut {
     freed: u8,
     angles: [f64; MAX_WALL_CONTACTS],
     n_angles: u8,
+    /// Loading power of the wall contacts (W), for the breakage energy.
+    load_w: f64,
 }
 
 impl Default for WallSlot {
@@ -204,12 +214,12 @@ pub struct World {
     pub mass: Vec<f64>,
     /// Material index of each particle (for reports).
     pub material: Vec<u32>,
-    force: Vec<DVec3>,
-    torque: Vec<DVec3>,
-    inertia: Vec<f64>,
+    pub(crate) force: Vec<DVec3>,
+    pub(crate) torque: Vec<DVec3>,
+    pub(crate) inertia: Vec<f64>,
     /// Velocities predicted at the end of the step (for the energy accounting only).
-    vel_pred: Vec<DVec3>,
-    omega_pred: Vec<DVec3>,
+    pub(crate) vel_pred: Vec<DVec3>,
+    pub(crate) omega_pred: Vec<DVec3>,
     /// Time step (s).
     pub dt: f64,
     /// Simulated time (s).
@@ -230,12 +240,15 @@ pub struct World {
     /// Static planes.
     pub planes: Vec<Plane>,
     skin: f64,
-    pairs: Vec<Pair>,
-    pair_contacts: Vec<Contact>,
-    ref_pos: Vec<DVec3>,
-    wall_slots: Vec<[WallSlot; MAX_WALL_CONTACTS]>,
+    pub(crate) pairs: Vec<Pair>,
+    pub(crate) pair_contacts: Vec<Contact>,
+    pub(crate) ref_pos: Vec<DVec3>,
+    pub(crate) wall_slots: Vec<[WallSlot; MAX_WALL_CONTACTS]>,
     /// Ended collisions not yet taken by [`World::take_events`].
-    events: Vec<CollisionEvent>,
+    pub(crate) events: Vec<CollisionEvent>,
+    /// Ore breakage, when enabled ([`World::enable_breakage`]).
+    #[serde(default)]
+    pub(crate) breakage: Option<Box<crate::breakage::BreakageState>>,
     /// Totals since the last [`World::reset_totals`].
     pub totals: Totals,
     /// Number of neighbour-list builds.
@@ -284,6 +297,7 @@ impl World {
             totals: Totals::default(),
             rebuilds: 0,
             shell_histogram: None,
+            breakage: None,
             pair_out: Vec::new(),
             wall_out: Vec::new(),
             pool: None,
@@ -332,7 +346,10 @@ impl World {
     /// Elastic energy stored in the normal springs of the current contacts (J), Hertz or linear.
     pub fn contact_elastic_energy(&self) -> f64 {
         let mut e = 0.0;
-        for &(i, j) in &self.pairs {
+        for (k, &(i, j)) in self.pairs.iter().enumerate() {
+            if self.pair_contacts[k].excluded {
+                continue;
+            }
             let (i, j) = (i as usize, j as usize);
             let delta = self.radius[i] + self.radius[j] - self.pos[i].distance(self.pos[j]);
             if delta > 0.0 {
@@ -343,17 +360,22 @@ impl World {
         }
         let mut out = WallContacts::default();
         for i in 0..self.len() {
-            out.clear();
-            if let Some(ds) = &self.drum {
-                ds.drum.contacts(self.pos[i], self.radius[i], ds.theta, ds.omega, &mut out);
-            }
-            for (k, plane) in self.planes.iter().enumerate() {
-                plane.contacts(self.pos[i], self.radius[i], 1000 + k as u32, &mut out);
-            }
+            self.wall_contacts_at(self.pos[i], self.radius[i], &mut out);
             let p = wall_params(&self.materials, &self.ball_wall, self.material[i]);
             e += out.iter().map(|c| p.normal_elastic_energy(c.overlap_m, self.radius[i])).sum::<f64>();
         }
         e
+    }
+
+    /// The contacts of a sphere at `p` of radius `r` with the drum and the planes (clears `out`).
+    pub(crate) fn wall_contacts_at(&self, p: DVec3, r: f64, out: &mut WallContacts) {
+        out.clear();
+        if let Some(ds) = &self.drum {
+            ds.drum.contacts(p, r, ds.theta, ds.omega, out);
+        }
+        for (k, plane) in self.planes.iter().enumerate() {
+            plane.contacts(p, r, 1000 + k as u32, out);
+        }
     }
 
     /// Potential energy in gravity (J), zero at the origin.
@@ -402,6 +424,19 @@ impl World {
                 new_contacts[m] = self.pair_contacts[k];
                 k += 1;
             }
+        }
+        if let Some(b) = &mut self.breakage
+            && !b.excluded.is_empty()
+        {
+            // Excluded pairs keep their rule; those no longer listed have separated.
+            let mut kept = std::collections::BTreeSet::new();
+            for (m, p) in new_pairs.iter().enumerate() {
+                if b.excluded.contains(p) {
+                    new_contacts[m].excluded = true;
+                    kept.insert(*p);
+                }
+            }
+            b.excluded = kept;
         }
         self.pairs = new_pairs;
         self.pair_contacts = new_contacts;
@@ -504,7 +539,10 @@ impl World {
             if dist2 >= reach * reach {
                 c.tau_i = DVec3::ZERO;
                 c.tau_j = DVec3::ZERO;
-                return PairOut { ended: c.active, ..PairOut::default() };
+                return PairOut { ended: c.active, released: c.excluded, ..PairOut::default() };
+            }
+            if c.excluded {
+                return PairOut::default();
             }
             let dist = dist2.sqrt();
             let nrm = d / dist;
@@ -532,7 +570,8 @@ impl World {
             let params = pair_params(materials, ball_ball, material[iu], material[ju]);
             let mut f = contact_force(&g, params, &mut c.history, dt);
             end_of_step_powers(&mut f, nrm, v_rel, v_pred);
-            c.accumulate(&f, overlap, -v_pred.dot(nrm), dt);
+            let approach = -v_pred.dot(nrm);
+            c.accumulate(&f, overlap, approach, dt);
             c.tau_i = f.rolling_torque_i;
             c.tau_j = f.rolling_torque_j;
             PairOut {
@@ -543,6 +582,8 @@ impl World {
                 e_t: f.power_tangential_w * dt,
                 touching: true,
                 ended: false,
+                released: false,
+                load_w: if approach > 0.0 { f.fn_total.max(0.0) * approach } else { 0.0 },
             }
         };
         // Walls, one particle at a time.
@@ -605,7 +646,11 @@ impl World {
                 // LIGGGHTS' couple: the shell takes the reaction and the dissipation is the power
                 // of the pair, -tau . (omega_i - Omega). EDEM: no reaction, -tau . omega_i.
                 end_of_step_powers(&mut f, nrm, v_rel, v_pred);
-                c.accumulate(&f, wc.overlap_m, -v_pred.dot(nrm), dt);
+                let approach = -v_pred.dot(nrm);
+                c.accumulate(&f, wc.overlap_m, approach, dt);
+                if approach > 0.0 {
+                    out.load_w += f.fn_total.max(0.0) * approach;
+                }
                 c.tau_i = f.rolling_torque_i;
                 c.tau_j = DVec3::ZERO;
                 c.wall_spin = if couple { wall_omega } else { DVec3::ZERO };
@@ -667,7 +712,14 @@ impl World {
         }
         let (mut e_n, mut e_t) = (0.0, 0.0);
         let mut pair_contacts = 0u64;
+        let mut breakage = self.breakage.take();
         for (k, o) in self.pair_out.iter().enumerate() {
+            if o.released {
+                self.pair_contacts[k].excluded = false;
+                if let Some(b) = &mut breakage {
+                    b.excluded.remove(&self.pairs[k]);
+                }
+            }
             if o.ended {
                 let (i, j) = self.pairs[k];
                 let c = &mut self.pair_contacts[k];
@@ -683,6 +735,14 @@ impl World {
                 self.force[ju] -= o.force_i;
                 self.torque[iu] += o.torque_i;
                 self.torque[ju] += o.torque_j;
+                if o.load_w > 0.0
+                    && let Some(b) = &mut breakage
+                {
+                    let (mi, mj) = (self.material[iu] as usize, self.material[ju] as usize);
+                    let share = b.spec.share[mi][mj];
+                    b.receive(iu, share * o.load_w * dt);
+                    b.receive(ju, (1.0 - share) * o.load_w * dt);
+                }
             }
         }
         let mut drum_torque = 0.0;
@@ -698,6 +758,12 @@ impl World {
             drum_torque += o.drum_torque;
             wall_work += o.wall_work;
             wall_contacts += u64::from(o.contacts);
+            if o.load_w > 0.0
+                && let Some(b) = &mut breakage
+            {
+                let share = b.spec.wall_share[self.material[i] as usize];
+                b.receive(i, share * o.load_w * dt);
+            }
             if o.freed != 0 {
                 let slots = &mut self.wall_slots[i];
                 for (sl, slot) in slots.iter_mut().enumerate() {
@@ -715,6 +781,10 @@ impl World {
                 }
             }
         }
+        if let Some(b) = &mut breakage {
+            b.end_step(&self.mass);
+        }
+        self.breakage = breakage;
         let tot = &mut self.totals;
         tot.drum_torque_integral += drum_torque * dt;
         tot.drum_torque_integral_no_rolling += (drum_torque - drum_torque_rolling) * dt;
@@ -735,6 +805,7 @@ impl World {
     /// Advances `n` steps (inside the world's thread pool, when it has one: entering the pool
     /// costs a hand-over between threads, so advance many steps per call).
     pub fn run(&mut self, n: u64) -> Result<()> {
+        self.sync_breakage()?;
         if let Some(t) = &self.materials
             && let Some((k, &m)) = self.material.iter().enumerate().find(|(_, m)| **m as usize >= t.n)
         {
@@ -757,8 +828,8 @@ impl World {
     }
 
     fn step_here(&mut self) -> Result<()> {
-        let n = self.len();
         let h = 0.5 * self.dt;
+        let n = self.len();
         if self.steps == 0 && self.ref_pos.is_empty() {
             self.vel_pred.copy_from_slice(&self.vel);
             self.omega_pred.copy_from_slice(&self.omega);
@@ -777,6 +848,10 @@ impl World {
         }
         self.time += self.dt;
         self.steps += 1;
+        if self.breakage.as_ref().is_some_and(|b| !b.pending.is_empty()) {
+            self.apply_breakage()?;
+        }
+        let n = self.len();
         self.ensure_neighbours();
         // End-of-step velocities predicted with the previous forces, for the energy accounting
         // (the forces themselves use the half-step velocities, as LIGGGHTS' nve/sphere does).
