@@ -159,8 +159,8 @@ pub fn drop_weight_test(opts: &DropWeightOptions, size_m: f64, ecs_kwh_t: f64, s
     let mut steps = 0;
     let mut touched = false;
     while steps < max_steps {
-        w.run(8)?;
-        steps += 8;
+        w.run(1)?;
+        steps += 1;
         if !w.breakage_records().is_empty() {
             break;
         }

@@ -42,3 +42,218 @@ fn drop_weight_breaks_and_conserves_mass() {
     assert!(r.broken);
     assert!(r.mass_error.abs() < 1e-12);
 }
+
+use comminute_breakage::fracture::damage;
+use comminute_dem::breakage::{BreakageSpec, T10Energy};
+use comminute_dem::contact::{NormalModel, PairParams, RollingModel, compliance_share, rayleigh_time};
+use comminute_dem::progeny::king_passing;
+use comminute_dem::walls::Plane;
+use comminute_dem::world::World;
+use glam::DVec3;
+
+const ORE: ElasticMaterial = ElasticMaterial { young_pa: 60e9, poisson: 0.25, density_kg_m3: 2800.0 };
+const STEEL: ElasticMaterial = ElasticMaterial { young_pa: 210e9, poisson: 0.3, density_kg_m3: 7800.0 };
+
+fn mix(a: &ElasticMaterial, b: &ElasticMaterial) -> PairParams {
+    PairParams::mix(a, b, 0.4, 0.4, 0.0, NormalModel::HertzMindlin, RollingModel::None).unwrap()
+}
+
+/// A world with ore (material 0) and steel balls (material 1) and steel walls.
+fn world(dt: f64, criterion: BreakageCriterion, cutoff_m: f64, seed: u64, build: impl FnOnce(&mut World)) -> World {
+    let mut w = World::new(dt, mix(&ORE, &ORE), mix(&ORE, &STEEL));
+    build(&mut w);
+    w.set_materials(
+        vec![vec![mix(&ORE, &ORE), mix(&ORE, &STEEL)], vec![mix(&STEEL, &ORE), mix(&STEEL, &STEEL)]],
+        vec![mix(&ORE, &STEEL), mix(&STEEL, &STEEL)],
+    )
+    .unwrap();
+    let s = compliance_share(&ORE, &STEEL);
+    w.enable_breakage(BreakageSpec {
+        ores: vec![Some(OreSpec { criterion, ..ore_spec() }), None],
+        share: vec![vec![0.5, s], vec![1.0 - s, 0.5]],
+        wall_share: vec![s, 0.5],
+        cutoff_diameter_m: cutoff_m,
+        classes_per_octave: 4,
+        placement_tries: 10,
+        seed,
+        t10_energy: T10Energy::Received,
+    })
+    .unwrap();
+    w
+}
+
+/// Ore particles and steel balls flying about in a closed steel box (no gravity): many
+/// breakage events, progeny breaking again.
+fn box_world(threads: usize) -> World {
+    let cutoff = 2.5e-3;
+    let dt = 0.2 * rayleigh_time(0.5 * cutoff, &ORE);
+    let mut w = world(dt, BreakageCriterion::SpecificEnergy { threshold_j_kg: 20.0 }, cutoff, 5, |w| {
+        w.gravity = DVec3::ZERO;
+        let mut s = 99u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for ix in 0..4 {
+            for iy in 0..3 {
+                for iz in 0..3 {
+                    let p = DVec3::new(ix as f64, iy as f64, iz as f64) * 0.016 + DVec3::splat(0.01);
+                    let v = DVec3::new(rnd(), rnd(), rnd()) * 60.0;
+                    let steel = (ix + iy + iz) % 3 == 0;
+                    if steel {
+                        w.add_sphere(p, v, 0.006, STEEL.density_kg_m3, 1);
+                    } else {
+                        w.add_sphere(p, v, 0.005, ORE.density_kg_m3, 0);
+                    }
+                }
+            }
+        }
+        let hi = DVec3::new(0.068, 0.052, 0.052);
+        for (pt, n) in [
+            (DVec3::ZERO, DVec3::X),
+            (DVec3::ZERO, DVec3::Y),
+            (DVec3::ZERO, DVec3::Z),
+            (hi, -DVec3::X),
+            (hi, -DVec3::Y),
+            (hi, -DVec3::Z),
+        ] {
+            w.planes.push(Plane::new(pt, n).unwrap());
+        }
+    });
+    w.set_threads(threads).unwrap();
+    w
+}
+
+fn ore_mass(w: &World) -> f64 {
+    (0..w.len()).filter(|&i| w.material[i] == 0).map(|i| w.mass[i]).sum::<f64>()
+        + w.breakage_records().iter().map(|r| r.fines_mass_kg).sum::<f64>()
+}
+
+#[test]
+fn mass_is_conserved_and_no_energy_is_created_through_many_breakage_events() {
+    let mut w = box_world(1);
+    let m0 = ore_mass(&w);
+    let n0 = w.len();
+    let mut e_prev = w.mechanical_energy();
+    let e0 = e_prev;
+    let mut d_prev = 0.0;
+    let mut worst_rise = 0.0_f64;
+    let mut worst_at_breakage = 0.0_f64;
+    let mut records = 0;
+    for _ in 0..12000 {
+        w.step().unwrap();
+        let t = w.totals;
+        let d = t.e_normal + t.e_tangential + t.e_rolling;
+        let e = w.mechanical_energy();
+        // Energy + dissipation can only stay (integration error aside): a jump up at a breakage
+        // event would be energy created by overlapping progeny.
+        let rise = (e + d) - (e_prev + d_prev);
+        worst_rise = worst_rise.max(rise);
+        if w.breakage_records().len() > records {
+            worst_at_breakage = worst_at_breakage.max(rise);
+            records = w.breakage_records().len();
+        }
+        e_prev = e;
+        d_prev = d;
+    }
+    let m1 = ore_mass(&w);
+    let c = w.breakage_counts().unwrap();
+    eprintln!(
+        "{} events, {} impacts, {} progeny, {} -> {} particles, excluded pairs {}, wall pushes {}, \
+         mass error {:e}, worst rise {:e} J (at breakage {:e} J) of E0 = {e0} J",
+        records,
+        c.impacts,
+        c.progeny,
+        n0,
+        w.len(),
+        c.excluded_pairs,
+        c.wall_pushes,
+        (m1 - m0) / m0,
+        worst_rise,
+        worst_at_breakage
+    );
+    assert!(records >= 20, "only {records} breakage events");
+    assert!(w.breakage_records().iter().any(|r| r.particle_id >= n0 as u64), "no progeny broke again");
+    assert!(((m1 - m0) / m0).abs() < 1e-12, "mass {m0} -> {m1}");
+    assert!(worst_at_breakage <= 1e-6 * e0, "energy rose by {worst_at_breakage} J at a breakage event");
+    // Over the whole run, energy plus dissipation (the integrator's step-to-step wobble, ~2e-3 of
+    // E0 at these 60 m/s impacts, aside) has not grown.
+    let (e1, d1) = (w.mechanical_energy(), w.totals.e_normal + w.totals.e_tangential + w.totals.e_rolling);
+    assert!(e1 + d1 <= e0 * (1.0 + 1e-3), "energy {e0} J -> {e1} J + {d1} J dissipated");
+}
+
+#[test]
+fn breakage_runs_do_not_depend_on_the_number_of_threads() {
+    let (mut a, mut b) = (box_world(1), box_world(2));
+    a.run(6000).unwrap();
+    b.run(6000).unwrap();
+    assert!(!a.breakage_records().is_empty());
+    assert_eq!(a.breakage_records(), b.breakage_records());
+    assert_eq!(a.pos, b.pos);
+    assert_eq!(a.vel, b.vel);
+}
+
+/// One ore particle (10 mm) flying at `v` onto a steel plane, no gravity.
+fn impact(v: f64, seed: u64) -> World {
+    let dt = 0.2 * rayleigh_time(0.5e-3, &ORE);
+    let mut w = world(dt, BreakageCriterion::FractureEnergy, 1e-3, seed, |w| {
+        w.gravity = DVec3::ZERO;
+        w.add_sphere(DVec3::new(0.0, 0.0, 0.0051), DVec3::new(0.0, 0.0, -v), 0.005, ORE.density_kg_m3, 0);
+        w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
+    });
+    w.run((2e-4 / dt) as u64).unwrap();
+    w
+}
+
+#[test]
+fn a_sub_critical_impact_breaks_nothing_and_damages_as_m14_says() {
+    let w0 = impact(3.0, 3);
+    let e0 = impact(3.0, 3).ore_strength(0).unwrap().initial_fracture_energy_j_kg;
+    let mut w = w0;
+    let events = w.take_events();
+    assert_eq!(events.len(), 1, "one impact");
+    assert!(w.breakage_records().is_empty(), "a sub-critical impact broke the particle");
+    let s = w.ore_strength(0).unwrap();
+    let share = compliance_share(&ORE, &STEEL);
+    let e_k = share * events[0].e_loading_j / w.mass[0];
+    assert!(e_k > 0.0 && e_k < e0, "E_k = {e_k}, E = {e0}");
+    let want = e0 * (1.0 - damage(e_k / e0, ore_spec().material.gamma_damage));
+    assert!((s.fracture_energy_j_kg / want - 1.0).abs() < 1e-12, "{} vs {want}", s.fracture_energy_j_kg);
+    assert!(s.fracture_energy_j_kg < e0);
+    assert_eq!(s.impacts_survived, 1);
+    // The same particle at a speed giving three times its fracture energy breaks.
+    let v = (2.0 * 3.0 * e0 / share).sqrt();
+    let w = impact(v, 3);
+    let r = w.breakage_records();
+    assert_eq!(r.len(), 1);
+    assert!(r[0].specific_energy_j_kg >= e0);
+    assert!(w.len() > 1);
+}
+
+#[test]
+fn drop_weight_progeny_follow_king_over_many_tests() {
+    // t10 at the nominal energy: pooled over tests, the product's t_n must follow M-3 with the
+    // t10 of M-1.
+    let mut o = dwt_options();
+    o.cutoff_ratio = 20.0;
+    let (d, ecs) = (0.008, 0.8);
+    let want_t10 = 0.6 * (1.0 - (-1.2f64 * ecs).exp());
+    let ns = [2.0, 4.0, 10.0];
+    let mut sum = [0.0; 3];
+    let tests = 200;
+    for seed in 0..tests {
+        let r = drop_weight_test(&o, d, ecs, seed).unwrap();
+        assert!(r.broken);
+        assert!(r.mass_error.abs() < 1e-12);
+        for (k, n) in ns.iter().enumerate() {
+            let j = comminute_dem::dwt::TN_N.iter().position(|x| x == n).unwrap();
+            sum[k] += r.tn_pct[j] / 100.0;
+        }
+    }
+    for (k, &n) in ns.iter().enumerate() {
+        let got = sum[k] / tests as f64;
+        let want = king_passing(1.0 / n, want_t10, 0.8);
+        eprintln!("t_{n}: {got:.4} vs King {want:.4}");
+        assert!((got - want).abs() < 0.015, "t_{n}: {got} vs King {want}");
+    }
+}
