@@ -248,6 +248,9 @@ pub struct BreakageCounts {
     pub excluded_pairs: u64,
     /// Newborn particles moved out of a wall.
     pub wall_pushes: u64,
+    /// Wall-clock time spent replacing broken particles (s; for benchmarks, not deterministic).
+    #[serde(default)]
+    pub apply_s: f64,
 }
 
 /// Breakage state of a world (per particle, aligned with the particle arrays).
@@ -515,7 +518,7 @@ impl World {
             .map(|&x| {
                 let p: f64 = ore.iter().filter(|&&i| 2.0 * self.radius[i] <= x).map(|&i| self.mass[i]).sum();
                 let f: f64 = b.records.iter().map(|r| r.fines_mass_kg * r.fines_fraction_finer(x)).sum();
-                if total > 0.0 { (p + f) / total } else { 0.0 }
+                if total > 0.0 { (p + f) / total + 0.0 } else { 0.0 }
             })
             .collect();
         Ok(OreProduct {
@@ -530,7 +533,9 @@ impl World {
     /// Evaluates the ended loading episodes and replaces the broken particles by their progeny.
     pub(crate) fn apply_breakage(&mut self) -> Result<()> {
         let Some(mut b) = self.breakage.take() else { return Ok(()) };
+        let t0 = std::time::Instant::now();
         let r = self.apply_breakage_with(&mut b);
+        b.counts.apply_s += t0.elapsed().as_secs_f64();
         self.breakage = Some(b);
         r
     }

@@ -20,6 +20,7 @@ pub mod error;
 pub mod events;
 pub mod mill;
 pub mod neighbor;
+pub mod ore_mill;
 pub mod progeny;
 pub mod scene;
 pub mod spectrum;

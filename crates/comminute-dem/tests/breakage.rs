@@ -257,3 +257,84 @@ fn drop_weight_progeny_follow_king_over_many_tests() {
         assert!((got - want).abs() < 0.015, "t_{n}: {got} vs King {want}");
     }
 }
+
+use comminute_dem::mill::{Liner, MillSpec};
+use comminute_dem::ore_mill::{OreCharge, OreMillSpec, run_ore_mill};
+
+/// A small mill (0.15 m, 15 mm balls) with 6 mm ore, the ore's modulus softened with the
+/// steel's (the CT13 steel has G = 10 GPa; the ore G = 2.9 GPa keeps the real ratio 60/210).
+pub fn small_ore_mill(grind_s: f64) -> OreMillSpec {
+    let ore_elastic = ElasticMaterial::from_shear_modulus(2.9e9, 0.25, 2800.0);
+    OreMillSpec {
+        mill: MillSpec {
+            diameter_m: 0.15,
+            length_m: 0.06,
+            ball_diameter_m: 0.015,
+            filling: 0.35,
+            speed_fraction: 0.75,
+            liner: Liner::SquareLifters { count: 6, height_m: 0.006, width_m: 0.006 },
+            ..MillSpec::default()
+        },
+        charge: OreCharge {
+            ore: ore_spec(),
+            elastic: ore_elastic,
+            restitution_ore_ore: 0.3,
+            restitution_ore_steel: 0.3,
+            mu_s: 0.5,
+            mu_r: 0.1,
+            feed_sizes_m: vec![0.006],
+            feed_mass_fractions: vec![1.0],
+            powder_filling: 0.6,
+            cutoff_diameter_m: 0.0015,
+            classes_per_octave: 4,
+            placement_tries: 10,
+            seed: 3,
+            t10_energy: T10Energy::Received,
+        },
+        grind_s,
+        sample_every_s: grind_s / 4.0,
+        sieves_m: vec![0.0015, 0.002, 0.003, 0.004, 0.005, 0.006],
+        dt_fraction: 0.2,
+    }
+}
+
+#[test]
+fn ore_in_a_ball_mill_breaks_with_exact_mass_and_a_product_that_only_gets_finer() {
+    // A low JK-style threshold, so that the first drops into the bed break particles.
+    let mut spec = small_ore_mill(0.04);
+    spec.charge.ore.criterion = BreakageCriterion::SpecificEnergy { threshold_j_kg: 0.3 };
+    spec.charge.powder_filling = 0.3;
+    let t = std::time::Instant::now();
+    let r = run_ore_mill(&spec, &mut |_| {}).unwrap();
+    eprintln!(
+        "{} balls, {} feed particles ({:.3} kg), dt {:e} s, {} steps, {} breakage events, {:.1} s wall ({:.2} s in breakage)",
+        r.n_balls,
+        r.n_feed_particles,
+        r.ore_mass_kg,
+        r.dt_s,
+        r.steps,
+        r.breakage_events,
+        t.elapsed().as_secs_f64(),
+        r.breakage_wall_s
+    );
+    for s in &r.samples {
+        eprintln!(
+            "t = {:.3} s: {} particles, {} events, passing {:?}, {:.2e} p-steps/s",
+            s.time_s,
+            s.particles,
+            s.breakage_events,
+            s.product.passing.iter().map(|p| (p * 1e4).round() / 1e4).collect::<Vec<_>>(),
+            s.particle_steps_per_s
+        );
+        let m = s.product.particle_mass_kg + s.product.fines_mass_kg;
+        assert!((m / r.ore_mass_kg - 1.0).abs() < 1e-12, "ore mass {m} vs {}", r.ore_mass_kg);
+        assert!(s.product.passing.windows(2).all(|p| p[0] <= p[1] + 1e-15));
+    }
+    for w in r.samples.windows(2) {
+        for (a, b) in w[0].product.passing.iter().zip(&w[1].product.passing) {
+            assert!(b + 1e-15 >= *a, "the product got coarser: {a} -> {b}");
+        }
+    }
+    assert!(r.breakage_events > 0);
+    assert!(r.samples.last().unwrap().product.passing[4] > r.samples[0].product.passing[4]);
+}
