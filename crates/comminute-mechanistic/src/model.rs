@@ -57,6 +57,7 @@ use comminute_breakage::energy::beta_family;
 use comminute_breakage::fracture::{FractureEnergyDistribution, damage, mean_particle_mass_kg};
 use comminute_breakage::matrix::BreakageMatrix;
 use comminute_breakage::t10::TavaresT10;
+use comminute_breakage::tfamily::{KingFamily, TFamilyModel};
 use comminute_core::error::positive;
 use comminute_core::{CoreError, Material, SieveSeries};
 use serde::{Deserialize, Serialize};
@@ -151,6 +152,9 @@ pub struct ModelOptions {
     /// The surface-breakage fraction per capture of an unbroken particle; `None` reads it from
     /// the material as `kappa = t_a / 100` (MODELS.md M-40).
     pub kappa: Option<f64>,
+    /// The t-family of the progeny: `None` = the material's incomplete-beta family (M-4);
+    /// `Some(alpha)` = King's family (M-3) with that alpha, as the DEM with breakage uses.
+    pub king_alpha: Option<f64>,
 }
 
 impl Default for ModelOptions {
@@ -161,6 +165,7 @@ impl Default for ModelOptions {
             damage: true,
             surface_breakage: true,
             kappa: None,
+            king_alpha: None,
         }
     }
 }
@@ -417,7 +422,10 @@ impl MechanisticModel {
         let kappa = if options.surface_breakage { options.kappa.unwrap_or(material.ta_pct / 100.0) } else { 0.0 };
         comminute_core::error::in_range("surface breakage fraction kappa = t_a / 100", kappa, 0.0, 1.0)?;
         let t10 = TavaresT10::new(material.t10_a_pct, material.t10_b_prime)?;
-        let family = beta_family(material)?;
+        let family = match options.king_alpha {
+            Some(alpha) => TFamilyModel::King(KingFamily::new(alpha)?),
+            None => TFamilyModel::IncompleteBeta(beta_family(material)?),
+        };
         let survivors = SurvivorMap::new(positive("damage parameter gamma", material.gamma_damage)?);
 
         // t10 nodes: quadratic spacing from 0 to A, fine where the model lives (t10 of a few %).

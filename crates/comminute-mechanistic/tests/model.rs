@@ -214,3 +214,30 @@ fn halving_every_step_changes_p80_after_10_min_by_less_than_half_a_percent() {
     let rel = (coarse - refined).abs() / refined;
     assert!(rel < 5e-3, "P80 {coarse} vs {refined}: {rel}");
 }
+
+#[test]
+fn king_family_option_conserves_mass_and_changes_the_progeny() {
+    let n = 12;
+    let king = ModelOptions { king_alpha: Some(0.8), ..fast() };
+    let a = MechanisticModel::new(&copper(), sieves(n), &lab_environment(10), 4.47, &king).unwrap();
+    let b = MechanisticModel::new(&copper(), sieves(n), &lab_environment(10), 4.47, &fast()).unwrap();
+    let ra = a.simulate(&mono(n, 0), &[0.0, 300.0]).unwrap();
+    let rb = b.simulate(&mono(n, 0), &[0.0, 300.0]).unwrap();
+    let total: f64 = ra.retained[1].iter().sum();
+    assert!((total - 1.0).abs() < 1e-10, "{total}");
+    // Same breakage rate of the top class (the family does not enter the breakage probability),
+    // different progeny below it.
+    assert!((ra.retained[1][0] - rb.retained[1][0]).abs() < 1e-6 * rb.retained[1][0].max(1e-12) + 1e-9);
+    let diff: f64 = ra.retained[1][1..].iter().zip(&rb.retained[1][1..]).map(|(x, y)| (x - y).abs()).sum();
+    assert!(diff > 1e-3, "King and beta progeny identical: {diff}");
+    assert!(
+        MechanisticModel::new(
+            &copper(),
+            sieves(n),
+            &lab_environment(10),
+            4.47,
+            &ModelOptions { king_alpha: Some(-1.0), ..fast() }
+        )
+        .is_err()
+    );
+}

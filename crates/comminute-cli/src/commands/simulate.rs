@@ -242,6 +242,7 @@ pub fn mechanistic(cfg: &SimulateConfig, m: &Material, env: &CollisionEnvironmen
         damage: cfg.damage,
         surface_breakage: cfg.surface_breakage,
         kappa: cfg.kappa,
+        king_alpha: None,
     };
     let model = MechanisticModel::new(m, cfg.sieves.clone(), env, holdup, &opts)?;
     let t0 = Instant::now();
