@@ -42,10 +42,28 @@ const PER_LINE: usize = 6;
 /// # Panics
 /// If `radius`, `velocity` or `material` does not have one entry per position.
 pub fn particles_vtu(positions: &[[f64; 3]], radius: &[f64], velocity: &[[f64; 3]], material: &[u32]) -> String {
+    particles_vtu_with(positions, radius, velocity, material, &[])
+}
+
+/// [`particles_vtu`] with further `Float64` point-data scalars, `(name, values)`, e.g.
+/// `("diameter_mm", ...)` and `("damage", ...)` to colour ore particles by size and damage.
+///
+/// # Panics
+/// If an array does not have one entry per position.
+pub fn particles_vtu_with(
+    positions: &[[f64; 3]],
+    radius: &[f64],
+    velocity: &[[f64; 3]],
+    material: &[u32],
+    extra: &[(&str, &[f64])],
+) -> String {
     let n = positions.len();
     assert_eq!(radius.len(), n, "particles_vtu: {} radii for {n} positions", radius.len());
     assert_eq!(velocity.len(), n, "particles_vtu: {} velocities for {n} positions", velocity.len());
     assert_eq!(material.len(), n, "particles_vtu: {} materials for {n} positions", material.len());
+    for (name, values) in extra {
+        assert_eq!(values.len(), n, "particles_vtu: {} values of {name} for {n} positions", values.len());
+    }
 
     let mut s = String::new();
     header(&mut s, n, n);
@@ -53,6 +71,9 @@ pub fn particles_vtu(positions: &[[f64; 3]], radius: &[f64], velocity: &[[f64; 3
     scalar_array(&mut s, "Float64", "radius", radius.iter().map(|&r| fmt_f64(r)));
     vector_array(&mut s, Some("velocity"), velocity);
     scalar_array(&mut s, "UInt32", "material", material.iter().map(|m| m.to_string()));
+    for (name, values) in extra {
+        scalar_array(&mut s, "Float64", name, values.iter().map(|&v| fmt_f64(v)));
+    }
     s.push_str("      </PointData>\n");
     points(&mut s, positions);
     let cells: Vec<Vec<u64>> = (0..n as u64).map(|i| vec![i]).collect();
@@ -261,6 +282,21 @@ mod tests {
         let ty: Vec<u8> = nums(named(&arrs, "types"));
         assert_eq!(ty, vec![1u8; n]);
         assert!(text.contains("<PointData Scalars=\"radius\" Vectors=\"velocity\">"));
+    }
+
+    #[test]
+    fn extra_point_data_round_trips() {
+        let pos = [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]];
+        let d = [20.0, 3.5];
+        let damage = [0.0, 0.25];
+        let text = particles_vtu_with(&pos, &[0.01, 0.00175], &[[0.0; 3]; 2], &[1, 1], &[
+            ("diameter_mm", &d),
+            ("damage", &damage),
+        ]);
+        check_nesting(&text);
+        let arrs = arrays(&text);
+        assert_eq!(nums::<f64>(named(&arrs, "diameter_mm")), d);
+        assert_eq!(nums::<f64>(named(&arrs, "damage")), damage);
     }
 
     #[test]
