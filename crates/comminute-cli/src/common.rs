@@ -137,6 +137,20 @@ pub fn progress_bar(label: &str, quiet: bool) -> Option<indicatif::ProgressBar> 
     })
 }
 
+/// A spinner with the elapsed time and `message`, for work whose progress is not reported, or
+/// none when `quiet`.
+pub fn spinner(message: &str, quiet: bool) -> Option<indicatif::ProgressBar> {
+    (!quiet).then(|| {
+        let b = indicatif::ProgressBar::new_spinner();
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").expect("valid template"),
+        );
+        b.set_message(message.to_string());
+        b.enable_steady_tick(std::time::Duration::from_millis(200));
+        b
+    })
+}
+
 /// Sets `bar` to the fraction `f` done.
 pub fn progress_update(bar: &Option<indicatif::ProgressBar>, f: f64) {
     if let Some(b) = bar {

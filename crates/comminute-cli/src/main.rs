@@ -7,6 +7,7 @@
 //! comminute run                                           # breakage characterisation of a material
 //! comminute breakage tn --material copper_ore --t10 20 --json
 //! comminute fit jk --data examples/data/drop-weight.csv
+//! comminute dwt simulate --out dwt-out                   # a simulated drop-weight series and its JK fit
 //! ```
 
 use std::path::PathBuf;
@@ -69,6 +70,11 @@ enum Command {
         #[command(subcommand)]
         command: commands::dem::DemCommand,
     },
+    /// Simulated JK drop-weight tests: a whole series in the DEM and the fit of A, b (M-1) to it.
+    Dwt {
+        #[command(subcommand)]
+        command: commands::dwt::DwtCommand,
+    },
     /// Scale breakage rates from one mill to another (speed, filling, diameter: M-27 .. M-31).
     Scaleup(commands::scaleup::ScaleupArgs),
     /// Mill power and energy from the empirical models (Bond / Rowland-Kjos, Morrell, Bond's law).
@@ -103,6 +109,7 @@ fn main() -> ExitCode {
         Command::Pbm { command } => commands::pbm::run(&global, &command),
         Command::Scaleup(a) => commands::scaleup::run(&global, &a),
         Command::Dem { command } => commands::dem::run(&global, &command),
+        Command::Dwt { command } => commands::dwt::run(&global, &command),
         Command::Power { command } => commands::power::run(&global, &command),
     };
     match result {

@@ -563,3 +563,82 @@ fn dem_run_drop_weight_example_with_two_materials() {
     let e_loading = bb[0][6];
     assert!(e_loading > 0.0 && e_loading.is_finite());
 }
+
+/// The embedded default of `dwt simulate` with a tiny `[test]` table: one 6 mm size, two
+/// energies, 2 repeats, cut-off ratio 15 (4 tests, well under a second).
+fn tiny_dwt_config(dir: &Path, extra: &str) -> PathBuf {
+    let out = run(&["dwt", "simulate", "--print-config"]);
+    assert!(out.status.success());
+    let default = String::from_utf8(out.stdout).unwrap();
+    let head = default.split("[test]").next().unwrap();
+    assert!(head.contains("[ore]") && head.contains("[weight]"), "{default}");
+    let text = format!(
+        "{head}[test]\nsizes_mm = [6.0]\necs_kwh_t = [0.5, 2.0]\nrepeats = 2\nseed = 3\ncutoff_ratio = 15.0\n{extra}"
+    );
+    let path = dir.join("dwt-tiny.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn dwt_simulate_tiny_series_writes_summary_tests_and_chart() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_dwt_config(dir.path(), "");
+    let out = dir.path().join("dwt");
+    let v = ok_json(&["dwt", "simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(v["input"]["A_pct"], 60.0);
+    assert_eq!(v["input"]["b_t_per_kwh"], 1.2);
+    assert_eq!(v["input"]["king_alpha"], 0.8);
+    for key in ["A_pct", "b_t_per_kwh", "Axb", "r2", "rmse_pct"] {
+        assert!(v["fit"][key].as_f64().is_some_and(f64::is_finite), "fit.{key}: {v}");
+    }
+    for key in ["A_std_error_pct", "b_std_error_t_per_kwh"] {
+        assert!(v["fit"].get(key).is_some(), "fit.{key}: {v}");
+    }
+    for key in ["a_within_2se", "b_within_2se", "broken", "wall_s"] {
+        assert!(v.get(key).is_some(), "{key}: {v}");
+    }
+    assert_eq!(v["tests"], 4);
+    assert_eq!(v["fit"]["n"], 4);
+    assert!(v["mean_abs_mass_error"].as_f64().unwrap() < 1e-12, "{v}");
+    assert_eq!(v["conditions"].as_array().unwrap().len(), 2);
+    let file: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(file, v, "summary.json is what --json prints");
+    let csv = std::fs::read_to_string(out.join("tests.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "size_mm,ecs_kwh_t,seed,drop_height_m,broken,received_kwh_t,fracture_energy_j_kg,t10_pct,t2_pct,t4_pct,\
+         t25_pct,t50_pct,t75_pct,n_progeny,fines_mass_g,mass_error"
+    );
+    assert_eq!(lines.len(), 5, "{csv}");
+    let seeds: Vec<&str> = lines[1..].iter().map(|l| l.split(',').nth(2).unwrap()).collect();
+    assert_eq!(seeds, ["3", "4", "5", "6"]);
+    for l in &lines[1..] {
+        assert_eq!(l.split(',').count(), 16, "{l}");
+        assert!(l.starts_with("6,"), "{l}");
+    }
+    assert!(std::fs::read_to_string(out.join("t10-ecs.svg")).unwrap().starts_with("<svg"));
+    // The same series again: the text summary, identical files; --quiet prints nothing.
+    let again = run(&["dwt", "simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1"]);
+    assert!(again.status.success());
+    let text = String::from_utf8_lossy(&again.stdout);
+    assert!(text.contains("fitted A =") && text.contains("4 tests"), "{text}");
+    assert_eq!(std::fs::read_to_string(out.join("tests.csv")).unwrap(), csv, "independent of the threads");
+    let quiet = run(&["dwt", "simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(quiet.status.success() && quiet.stdout.is_empty());
+}
+
+#[test]
+fn dwt_simulate_bad_config_names_the_key_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_dwt_config(dir.path(), "repeatz = 3\n");
+    let out = dir.path().join("dwt");
+    let err = fails(&["dwt", "simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(err.contains("repeatz") && err.contains("dwt-tiny.toml"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    let text = std::fs::read_to_string(&cfg).unwrap().replace("king_alpha = 0.8\n", "").replace("repeatz = 3\n", "");
+    std::fs::write(&cfg, text).unwrap();
+    let err = fails(&["dwt", "simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(err.contains("ore.king_alpha"), "{err}");
+}

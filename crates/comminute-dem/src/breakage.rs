@@ -251,6 +251,11 @@ pub struct BreakageCounts {
     /// Wall-clock time spent replacing broken particles (s; for benchmarks, not deterministic).
     #[serde(default)]
     pub apply_s: f64,
+    /// With [`World::check_breakage_energy`]: the largest change of the world's kinetic +
+    /// gravitational + elastic energy across the replacement of the particles broken in one
+    /// step (J); it must not be positive (up to rounding).
+    #[serde(default)]
+    pub max_energy_jump_j: Option<f64>,
 }
 
 /// Breakage state of a world (per particle, aligned with the particle arrays).
@@ -272,6 +277,9 @@ pub(crate) struct BreakageState {
     pub excluded: BTreeSet<(u32, u32)>,
     pub records: Vec<BreakageRecord>,
     pub counts: BreakageCounts,
+    /// Measure the energy jump of every replacement (costs a full energy sum per breakage step).
+    #[serde(default)]
+    pub check_energy: bool,
 }
 
 impl BreakageState {
@@ -287,6 +295,7 @@ impl BreakageState {
             excluded: BTreeSet::new(),
             records: Vec::new(),
             counts: BreakageCounts::default(),
+            check_energy: false,
         }
     }
 
@@ -473,6 +482,15 @@ impl World {
         Ok(())
     }
 
+    /// Measures the change of kinetic + gravitational + elastic energy across every replacement
+    /// of broken particles ([`BreakageCounts::max_energy_jump_j`]; a verification aid: it costs
+    /// a full energy sum at every step with breakage).
+    pub fn check_breakage_energy(&mut self, on: bool) {
+        if let Some(b) = &mut self.breakage {
+            b.check_energy = on;
+        }
+    }
+
     /// The breakage events so far (empty without breakage).
     pub fn breakage_records(&self) -> &[BreakageRecord] {
         self.breakage.as_ref().map_or(&[], |b| &b.records)
@@ -532,11 +550,28 @@ impl World {
 
     /// Evaluates the ended loading episodes and replaces the broken particles by their progeny.
     pub(crate) fn apply_breakage(&mut self) -> Result<()> {
+        let check = self.breakage.as_ref().is_some_and(|b| b.check_energy);
+        let e0 = if check {
+            self.ensure_neighbours();
+            Some(self.mechanical_energy())
+        } else {
+            None
+        };
         let Some(mut b) = self.breakage.take() else { return Ok(()) };
+        let events_before = b.records.len();
         let t0 = std::time::Instant::now();
         let r = self.apply_breakage_with(&mut b);
         b.counts.apply_s += t0.elapsed().as_secs_f64();
         self.breakage = Some(b);
+        if let Some(e0) = e0
+            && self.breakage_records().len() > events_before
+        {
+            self.ensure_neighbours();
+            let jump = self.mechanical_energy() - e0;
+            if let Some(b) = &mut self.breakage {
+                b.counts.max_energy_jump_j = Some(b.counts.max_energy_jump_j.map_or(jump, |m| m.max(jump)));
+            }
+        }
         r
     }
 

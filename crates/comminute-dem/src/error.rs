@@ -28,6 +28,9 @@ pub enum DemError {
     /// Balls could not be inserted.
     #[error("insertion failed: {0}")]
     Insertion(String),
+    /// A triangle mesh (STL) could not be read or is unusable.
+    #[error("mesh: {0}")]
+    Mesh(String),
 }
 
 /// Shorthand result type.

@@ -1,25 +1,30 @@
 //! A tumbling mill from its parameters (M-38): ball count from the filling, insertion without
 //! overlap, settling in the still drum, warm-up and a measuring window, with the collision
 //! energy spectrum (M-39), the mill power two ways and the charge's toe and shoulder.
+//!
+//! The liner is smooth or has lifter bars of any face angle ([`Liner`]); the charge is one ball
+//! size or a mix given by mass fractions ([`BallSize`]); a run can be saved at its end and
+//! continued exactly ([`MillCheckpoint`], [`run_mill_from`]).
 
 use std::time::Instant;
 
 use glam::DVec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::events::CollisionEvent;
 use crate::spectrum::{AngularHistogram, Spectrum, SpectrumOptions};
-use crate::walls::Drum;
+use crate::walls::{Drum, LifterBar};
 use crate::world::{DrumState, World};
 
-/// Shell liner profile.
+/// Shell liner profile (M-38).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub enum Liner {
     /// No lifters.
     Smooth,
-    /// Rectangular bars along the full length, the first at +x.
+    /// Rectangular bars along the full length, the first at +x (the 90-degree case of
+    /// [`Liner::Lifters`], kept for the reference geometry of CT13 / LIGGGHTS).
     SquareLifters {
         /// Number of bars.
         count: usize,
@@ -28,6 +33,100 @@ pub enum Liner {
         /// Width (m).
         width_m: f64,
     },
+    /// Bars of any face angle along the full length, equally spaced, the first at +x: the
+    /// cross-section of [`LifterBar`] (a symmetric trapezoid whose base is wider than its top by
+    /// `2 h cot(face_angle)`; 90 degrees is a rectangular bar).
+    Lifters {
+        /// Number of bars.
+        count: usize,
+        /// Height (m), from the shell to the top face.
+        height_m: f64,
+        /// Width of the top face (m).
+        top_width_m: f64,
+        /// Angle between a side face and the shell tangent (degrees, in (0, 90]).
+        face_angle_deg: f64,
+    },
+}
+
+impl Liner {
+    /// The number of bars and their cross-section (`None` for a smooth shell).
+    pub fn bars(&self) -> Option<(usize, LifterBar)> {
+        match *self {
+            Liner::Smooth => None,
+            Liner::SquareLifters { count, height_m, width_m } => Some((count, LifterBar::square(height_m, width_m))),
+            Liner::Lifters { count, height_m, top_width_m, face_angle_deg } => {
+                Some((count, LifterBar { height_m, top_width_m, face_angle_deg }))
+            }
+        }
+    }
+
+    /// Height of the bars (m), 0 for a smooth shell (insertion keeps the balls inside it).
+    pub fn lifter_height_m(&self) -> f64 {
+        self.bars().map_or(0.0, |(_, b)| b.height_m)
+    }
+}
+
+/// One size of a ball charge: its diameter and its share of the charge's mass (all balls are of
+/// the same steel, so the mass fraction is the volume fraction).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BallSize {
+    /// Diameter (m).
+    pub diameter_m: f64,
+    /// Mass fraction of the charge.
+    pub mass_fraction: f64,
+}
+
+/// Ball mass fractions must sum to 1 within this (they are never normalised).
+pub const MASS_FRACTION_TOLERANCE: f64 = 1e-9;
+
+/// A ball size of a built charge with its count.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BallCount {
+    /// Diameter (m).
+    pub diameter_m: f64,
+    /// The mass fraction asked for.
+    pub mass_fraction: f64,
+    /// Balls of this size.
+    pub count: usize,
+    /// The mass fraction the counts give (`n_i d_i^3 / sum n_k d_k^3`).
+    pub actual_mass_fraction: f64,
+}
+
+fn invalid(message: String) -> DemError {
+    DemError::Invalid(comminute_core::CoreError::InsufficientData(message))
+}
+
+/// Checks a ball size distribution: at least one size; every diameter positive, finite and
+/// listed once; every mass fraction positive; the fractions summing to 1 within
+/// [`MASS_FRACTION_TOLERANCE`] (they are not normalised: a list that does not sum to 1 is an
+/// error).
+pub fn validate_ball_sizes(sizes: &[BallSize]) -> Result<()> {
+    if sizes.is_empty() {
+        return Err(invalid("a ball charge needs at least one size".into()));
+    }
+    for (k, b) in sizes.iter().enumerate() {
+        if !(b.diameter_m.is_finite() && b.diameter_m > 0.0) {
+            return Err(invalid(format!("ball size {}: the diameter must be positive, got {} m", k + 1, b.diameter_m)));
+        }
+        if !(b.mass_fraction.is_finite() && b.mass_fraction > 0.0) {
+            return Err(invalid(format!(
+                "ball size {} ({} mm): the mass fraction must be positive, got {}",
+                k + 1,
+                b.diameter_m * 1e3,
+                b.mass_fraction
+            )));
+        }
+        if sizes[..k].iter().any(|o| o.diameter_m == b.diameter_m) {
+            return Err(invalid(format!("ball size {} mm is listed twice", b.diameter_m * 1e3)));
+        }
+    }
+    let sum: f64 = sizes.iter().map(|b| b.mass_fraction).sum();
+    if (sum - 1.0).abs() > MASS_FRACTION_TOLERANCE {
+        return Err(invalid(format!(
+            "the ball mass fractions sum to {sum}, not 1 (within {MASS_FRACTION_TOLERANCE}); they are not normalised"
+        )));
+    }
+    Ok(())
 }
 
 /// Everything that defines a mill run. Defaults: the CT13 lab mill (0.30 x 0.30 m, 25 mm steel
@@ -45,8 +144,11 @@ pub struct MillSpec {
     pub filling: f64,
     /// Porosity of the ball bed (default 0.4).
     pub bed_porosity: f64,
-    /// Ball diameter (m).
+    /// Ball diameter (m) of a one-size charge (not used when `ball_sizes` is given).
     pub ball_diameter_m: f64,
+    /// A mix of ball sizes by mass fraction (see [`validate_ball_sizes`]); empty (the default):
+    /// one size, `ball_diameter_m`.
+    pub ball_sizes: Vec<BallSize>,
     /// Liner profile.
     pub liner: Liner,
     /// Ball material.
@@ -61,7 +163,7 @@ pub struct MillSpec {
     pub mu_r: f64,
     /// Rolling friction model.
     pub rolling: RollingModel,
-    /// Time step (s); `None` = 20 % of the Rayleigh time of the balls.
+    /// Time step (s); `None` = 20 % of the Rayleigh time of the smallest ball (M-37).
     pub dt_s: Option<f64>,
     /// Settling time in the still drum (s).
     pub settle_s: f64,
@@ -84,6 +186,7 @@ impl Default for MillSpec {
             filling: 0.30,
             bed_porosity: 0.4,
             ball_diameter_m: 0.025,
+            ball_sizes: Vec::new(),
             liner: Liner::SquareLifters { count: 8, height_m: 0.010, width_m: 0.010 },
             ball: ElasticMaterial::ct13_steel(),
             wall: ElasticMaterial::ct13_steel(),
@@ -106,12 +209,18 @@ impl Default for MillSpec {
 pub struct MillResult {
     /// Balls in the mill.
     pub n_balls: usize,
+    /// The ball sizes and their counts (one entry for a one-size charge).
+    pub ball_sizes: Vec<BallCount>,
     /// Time step (s).
     pub dt_s: f64,
-    /// Steps taken in total (settling, warm-up, measurement).
+    /// Steps taken in total (settling, warm-up, measurement; with those of the runs before a
+    /// resumed one).
     pub steps: u64,
     /// Simulated time in total (s).
     pub simulated_s: f64,
+    /// Simulated time at which this run continued from a checkpoint (s), `None` for a run from
+    /// the start.
+    pub resumed_at_s: Option<f64>,
     /// Length of the measuring window (s).
     pub measured_s: f64,
     /// Wall-clock time of the timed part (warm-up + measurement) (s).
@@ -152,20 +261,120 @@ pub struct MillResult {
     /// The collision events that ended in the window (those above 1/1000 of the cut-off).
     #[serde(skip)]
     pub events: Vec<CollisionEvent>,
+    /// The state at the end of the run, to continue it with [`run_mill_from`].
+    #[serde(skip)]
+    pub checkpoint: MillCheckpoint,
+}
+
+/// The steps of the phases of a run from the start: settling in the still drum, warm-up at
+/// speed, measuring window (each phase's time over the time step, rounded up).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct MillPhases {
+    /// Settling steps (`ceil(settle_s / dt)`).
+    pub settle: u64,
+    /// Warm-up steps (`ceil(warmup_revolutions T / dt)`, T the period of a revolution).
+    pub warmup: u64,
+    /// Measuring steps (`ceil(measure_revolutions T / dt)`).
+    pub measure: u64,
+}
+
+/// The state of a mill at the end of a run, to continue it (see [`run_mill_from`]): the world
+/// (which serialises completely) and the step counters of the phases it has been through. It
+/// serialises with serde (JSON with `serde_json`'s `float_roundtrip` restores it exactly).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MillCheckpoint {
+    /// Format tag, [`MillCheckpoint::FORMAT`].
+    pub format: String,
+    /// Step at which the shell was set turning (the end of settling).
+    pub spin_up_step: u64,
+    /// Step at which the warm-up ended (the first measuring window began).
+    pub warmup_end_step: u64,
+    /// Angular speed of the shell (rad/s).
+    pub omega_rad_s: f64,
+    /// Measuring windows run so far.
+    pub windows: u32,
+    /// The world.
+    pub world: World,
+}
+
+impl MillCheckpoint {
+    /// The format tag of this version.
+    pub const FORMAT: &'static str = "comminute-mill-checkpoint-1";
 }
 
 impl MillSpec {
-    /// Number of balls: `J (1 - porosity) V_drum / V_ball`, rounded to the nearest, lifters not
-    /// subtracted (467 for the lab mill).
-    pub fn ball_count(&self) -> usize {
-        let v_drum = std::f64::consts::PI * (0.5 * self.diameter_m).powi(2) * self.length_m;
-        let v_ball = std::f64::consts::PI / 6.0 * self.ball_diameter_m.powi(3);
-        (self.filling * (1.0 - self.bed_porosity) * v_drum / v_ball).round() as usize
+    /// The ball size distribution: `ball_sizes`, or the one size `ball_diameter_m`.
+    pub fn ball_size_distribution(&self) -> Vec<BallSize> {
+        if self.ball_sizes.is_empty() {
+            vec![BallSize { diameter_m: self.ball_diameter_m, mass_fraction: 1.0 }]
+        } else {
+            self.ball_sizes.clone()
+        }
     }
 
-    /// Critical speed (rpm), M-32.
+    /// The largest ball diameter (m).
+    pub fn largest_ball_m(&self) -> f64 {
+        self.ball_size_distribution().iter().fold(0.0, |m, b| m.max(b.diameter_m))
+    }
+
+    /// The smallest ball diameter (m).
+    pub fn smallest_ball_m(&self) -> f64 {
+        self.ball_size_distribution().iter().fold(f64::INFINITY, |m, b| m.min(b.diameter_m))
+    }
+
+    /// Solid volume of the charge (m^3): `J (1 - porosity) V_drum`, the full drum volume
+    /// `pi D^2 L / 4` (lifters not subtracted).
+    pub fn ball_volume_m3(&self) -> f64 {
+        let v_drum = std::f64::consts::PI * (0.5 * self.diameter_m).powi(2) * self.length_m;
+        self.filling * (1.0 - self.bed_porosity) * v_drum
+    }
+
+    /// The balls of each size (in the order of [`MillSpec::ball_size_distribution`]): the
+    /// charge's solid volume `J (1 - porosity) V_drum` split by the mass fractions, each size's
+    /// count rounded to the nearest, `n_i = round(w_i J (1 - porosity) V_drum / (pi d_i^3 / 6))`.
+    /// Each size's mass is then within half a ball of its fraction of the charge (the total
+    /// within half a ball per size); one size gives 467 balls for the lab mill. Errors: an
+    /// invalid distribution ([`validate_ball_sizes`]) or a size that gets no ball.
+    pub fn ball_counts(&self) -> Result<Vec<BallCount>> {
+        let sizes = self.ball_size_distribution();
+        validate_ball_sizes(&sizes)?;
+        let v_total = self.ball_volume_m3();
+        let mut counts = Vec::with_capacity(sizes.len());
+        for b in &sizes {
+            let v_ball = std::f64::consts::PI / 6.0 * b.diameter_m.powi(3);
+            let n = (b.mass_fraction * v_total / v_ball).round();
+            if n.is_nan() || n < 1.0 {
+                return Err(invalid(format!(
+                    "the filling holds no ball of {} mm at mass fraction {} ({:.3} balls): raise the filling or the fraction",
+                    b.diameter_m * 1e3,
+                    b.mass_fraction,
+                    b.mass_fraction * v_total / v_ball
+                )));
+            }
+            counts.push(BallCount {
+                diameter_m: b.diameter_m,
+                mass_fraction: b.mass_fraction,
+                count: n as usize,
+                actual_mass_fraction: 0.0,
+            });
+        }
+        let total: f64 = counts.iter().map(|c| c.count as f64 * c.diameter_m.powi(3)).sum();
+        for c in &mut counts {
+            c.actual_mass_fraction = c.count as f64 * c.diameter_m.powi(3) / total;
+        }
+        Ok(counts)
+    }
+
+    /// Number of balls: the sum of [`MillSpec::ball_counts`] (`J (1 - porosity) V_drum / V_ball`
+    /// rounded to the nearest for one size, lifters not subtracted: 467 for the lab mill); 0
+    /// when the ball sizes are invalid ([`MillSpec::build`] reports why).
+    pub fn ball_count(&self) -> usize {
+        self.ball_counts().map_or(0, |c| c.iter().map(|b| b.count).sum())
+    }
+
+    /// Critical speed (rpm), M-32, with `d` the largest ball of the charge.
     pub fn critical_rpm(&self) -> f64 {
-        42.3 / (self.diameter_m - self.ball_diameter_m).sqrt()
+        42.3 / (self.diameter_m - self.largest_ball_m()).sqrt()
     }
 
     /// Shell angular speed (rad/s), positive about +y.
@@ -173,22 +382,42 @@ impl MillSpec {
         self.speed_fraction * self.critical_rpm() * std::f64::consts::TAU / 60.0
     }
 
-    /// The time step: given, or 20 % of the Rayleigh time.
+    /// The time step: given, or 20 % of the Rayleigh time of the smallest ball (M-37).
     pub fn time_step(&self) -> f64 {
-        self.dt_s.unwrap_or_else(|| 0.2 * rayleigh_time(0.5 * self.ball_diameter_m, &self.ball))
+        self.dt_s.unwrap_or_else(|| 0.2 * rayleigh_time(0.5 * self.smallest_ball_m(), &self.ball))
     }
 
-    fn drum(&self) -> Result<Drum> {
-        match self.liner {
-            Liner::Smooth => Drum::smooth(self.diameter_m, self.length_m),
-            Liner::SquareLifters { count, height_m, width_m } => {
-                Drum::with_square_lifters(self.diameter_m, self.length_m, count, height_m, width_m)
-            }
+    /// The steps of each phase of a run from the start, with [`MillSpec::time_step`].
+    pub fn phases(&self) -> MillPhases {
+        let dt = self.time_step();
+        let rev_s = std::f64::consts::TAU / self.omega();
+        MillPhases {
+            settle: (self.settle_s / dt).ceil() as u64,
+            warmup: (self.warmup_revolutions * rev_s / dt).ceil() as u64,
+            measure: (self.measure_revolutions * rev_s / dt).ceil() as u64,
         }
     }
 
-    /// The world with the balls inserted on a lattice in the lower part of the still drum.
+    /// The drum: the shell with end plates and the liner's bars (M-38).
+    pub fn drum(&self) -> Result<Drum> {
+        match self.liner.bars() {
+            None => Drum::smooth(self.diameter_m, self.length_m),
+            Some((count, bar)) => Drum::with_lifters(self.diameter_m, self.length_m, count, bar),
+        }
+    }
+
+    /// The world with the balls inserted in the lower part of the still drum, without overlap.
+    ///
+    /// Insertion: a cubic lattice of spacing `1.05 d_max` (the largest ball) inside the shell
+    /// less the lifter height, filled from the lowest site (ties by x, then y). With a mix the
+    /// sizes take the sites in an interleaved order (each next ball is of the size furthest
+    /// behind its share of the balls so far, the largest size on ties), so that the bed does not
+    /// start segregated. When that lattice has too few sites (a mix with many small balls), the
+    /// balls are placed one by one in the same order at the lowest free position of a finer
+    /// grid (spacing `max(0.525 d_min, 0.2625 d_max)`), keeping the lattice's gaps
+    /// (`0.05 (d_i + d_j) / 2` between balls).
     pub fn build(&self) -> Result<World> {
+        let counts = self.ball_counts()?;
         let bb = PairParams::mix(
             &self.ball,
             &self.ball,
@@ -210,14 +439,38 @@ impl MillSpec {
         let mut w = World::new(self.time_step(), bb, bw);
         w.set_threads(self.threads)?;
         w.drum = Some(DrumState { drum: self.drum()?, theta: 0.0, omega: 0.0 });
-        let n = self.ball_count();
-        let d = self.ball_diameter_m;
-        let r = 0.5 * d;
-        let lifter_h = match self.liner {
-            Liner::Smooth => 0.0,
-            Liner::SquareLifters { height_m, .. } => height_m,
+        let order = insertion_order(&counts);
+        let diameters: Vec<f64> = counts.iter().map(|c| c.diameter_m).collect();
+        let n = order.len();
+        let lifter_h = self.liner.lifter_height_m();
+        let mut sites = self.lattice_sites();
+        let placed: Vec<(DVec3, usize)> = if sites.len() >= n {
+            // Lowest sites first; ties broken by x then y so the order is deterministic.
+            sites.sort_by(|a, b| a.z.total_cmp(&b.z).then(a.x.total_cmp(&b.x)).then(a.y.total_cmp(&b.y)));
+            sites.into_iter().zip(order.iter().copied()).collect()
+        } else {
+            self.dense_packing(&order, &diameters, lifter_h).ok_or_else(|| {
+                let sizes: Vec<String> =
+                    counts.iter().map(|c| format!("{} x {} mm", c.count, c.diameter_m * 1e3)).collect();
+                DemError::Insertion(format!(
+                    "{n} balls ({}) do not fit in the drum ({} sites on the lattice of the largest ball, and not \
+                     packed densely either): lower the filling",
+                    sizes.join(", "),
+                    sites.len()
+                ))
+            })?
         };
-        let rmax = 0.5 * self.diameter_m - r - lifter_h - 0.1 * d;
+        for (p, i) in placed {
+            w.add_sphere(p, DVec3::ZERO, 0.5 * diameters[i], self.ball.density_kg_m3, 0);
+        }
+        Ok(w)
+    }
+
+    /// The sites of the insertion lattice (spacing `1.05 d_max`), unsorted.
+    fn lattice_sites(&self) -> Vec<DVec3> {
+        let d = self.largest_ball_m();
+        let r = 0.5 * d;
+        let rmax = 0.5 * self.diameter_m - r - self.liner.lifter_height_m() - 0.1 * d;
         let s = 1.05 * d;
         let mut sites = Vec::new();
         let m = (rmax / s).ceil() as i64;
@@ -236,26 +489,156 @@ impl MillSpec {
                 }
             }
         }
-        if sites.len() < n {
-            return Err(DemError::Insertion(format!(
-                "{n} balls of {} mm do not fit on the insertion lattice ({} sites): lower the filling",
-                d * 1e3,
-                sites.len()
+        sites
+    }
+
+    /// Balls of the sizes `order` (indices into `diameters`), one by one at the lowest free
+    /// site of a fine grid (z, then x, then y), each size resuming its search where the previous
+    /// ball of that size stopped (a site that does not fit a size never fits it later). Sites
+    /// are generated one z-layer at a time. `None` if a ball finds no site.
+    fn dense_packing(&self, order: &[usize], diameters: &[f64], lifter_h: f64) -> Option<Vec<(DVec3, usize)>> {
+        let d_min = diameters.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        let d_max = diameters.iter().fold(0.0_f64, |a, &b| a.max(b));
+        let h = (0.525 * d_min).max(0.2625 * d_max);
+        let r_free = 0.5 * self.diameter_m - lifter_h - 0.1 * d_max;
+        let r_sites = r_free - 0.5 * d_min;
+        if r_sites <= 0.0 {
+            return None;
+        }
+        let m = (r_sites / h).ceil() as i64;
+        let y0 = 0.52 * d_min;
+        let ny = ((self.length_m - y0) / h).floor() as i64 + 1;
+        let layer = |iz: i64| -> Vec<DVec3> {
+            let z = iz as f64 * h;
+            let mut out = Vec::new();
+            for ix in -m..=m {
+                let x = ix as f64 * h;
+                if x * x + z * z > r_sites * r_sites {
+                    continue;
+                }
+                for iy in 0..ny {
+                    out.push(DVec3::new(x, y0 + iy as f64 * h, z));
+                }
+            }
+            out
+        };
+        let mut sites: Vec<DVec3> = Vec::new();
+        let mut next_layer = -m;
+        let cell = 1.05 * d_max;
+        let key = |p: DVec3| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64);
+        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> = std::collections::HashMap::new();
+        let mut placed: Vec<(DVec3, usize)> = Vec::with_capacity(order.len());
+        let mut ptr = vec![0usize; diameters.len()];
+        for &i in order {
+            let r = 0.5 * diameters[i];
+            let lim = r_free - r;
+            loop {
+                while ptr[i] >= sites.len() {
+                    if next_layer > m {
+                        return None;
+                    }
+                    sites.extend(layer(next_layer));
+                    next_layer += 1;
+                }
+                let p = sites[ptr[i]];
+                let inside =
+                    p.x * p.x + p.z * p.z <= lim * lim && p.y - r >= 0.02 * diameters[i] && p.y + r < self.length_m;
+                let free = inside && {
+                    let (kx, ky, kz) = key(p);
+                    !(-1..=1).any(|a| {
+                        (-1..=1).any(|b| {
+                            (-1..=1).any(|c| {
+                                grid.get(&(kx + a, ky + b, kz + c)).is_some_and(|v| {
+                                    v.iter().any(|&k| {
+                                        let (q, j) = placed[k];
+                                        p.distance(q) < 1.05 * (r + 0.5 * diameters[j])
+                                    })
+                                })
+                            })
+                        })
+                    })
+                };
+                if free {
+                    grid.entry(key(p)).or_default().push(placed.len());
+                    placed.push((p, i));
+                    break;
+                }
+                ptr[i] += 1;
+            }
+        }
+        Some(placed)
+    }
+
+    /// Checks that `cp` was written by a run of this mill (everything but the measuring window,
+    /// the cut-off, the threads, and the settling and warm-up once they are done).
+    fn check_checkpoint(&self, cp: &MillCheckpoint) -> Result<()> {
+        if cp.format != MillCheckpoint::FORMAT {
+            return Err(invalid(format!(
+                "not a mill checkpoint of this version (format '{}', expected '{}')",
+                cp.format,
+                MillCheckpoint::FORMAT
             )));
         }
-        // Lowest sites first; ties broken by x then y so the order is deterministic.
-        sites.sort_by(|a, b| a.z.total_cmp(&b.z).then(a.x.total_cmp(&b.x)).then(a.y.total_cmp(&b.y)));
-        for p in sites.into_iter().take(n) {
-            w.add_sphere(p, DVec3::ZERO, r, self.ball.density_kg_m3, 0);
+        let fresh = self.build()?;
+        let w = &cp.world;
+        let differs = |what: &str| {
+            Err(invalid(format!(
+                "the checkpoint was written for another mill: its {what} differs from this one's (resume with the \
+                 same mill; only the measuring window, the cut-off and the threads may change)"
+            )))
+        };
+        if w.len() != fresh.len() || w.radius != fresh.radius || w.mass != fresh.mass {
+            return differs("ball charge");
         }
-        Ok(w)
+        match (&w.drum, &fresh.drum) {
+            (Some(a), Some(b)) if a.drum == b.drum => {}
+            _ => return differs("drum (diameter, length or liner)"),
+        }
+        if w.dt.to_bits() != fresh.dt.to_bits() {
+            return differs("time step");
+        }
+        if w.ball_ball != fresh.ball_ball || w.ball_wall != fresh.ball_wall || w.gravity != fresh.gravity {
+            return differs("contact parameters");
+        }
+        if cp.omega_rad_s.to_bits() != self.omega().to_bits() {
+            return differs("speed");
+        }
+        if cp.warmup_end_step < cp.spin_up_step {
+            return Err(invalid("corrupt mill checkpoint: the warm-up ends before the spin-up".into()));
+        }
+        Ok(())
     }
+}
+
+/// The size (index into `counts`) of each ball in insertion order: each next ball is of the size
+/// furthest behind its share of the balls so far (`(k + 1) n_i / N - placed_i`, in integers),
+/// the largest ball on ties; one size gives all zeros.
+fn insertion_order(counts: &[BallCount]) -> Vec<usize> {
+    let n: u64 = counts.iter().map(|c| c.count as u64).sum();
+    let mut rank: Vec<usize> = (0..counts.len()).collect();
+    rank.sort_by(|&a, &b| counts[b].diameter_m.total_cmp(&counts[a].diameter_m));
+    let mut placed = vec![0u64; counts.len()];
+    let mut order = Vec::with_capacity(n as usize);
+    for k in 0..n {
+        let mut best = rank[0];
+        let mut best_deficit = i128::MIN;
+        for &i in &rank {
+            let deficit = i128::from(k + 1) * counts[i].count as i128 - i128::from(placed[i]) * i128::from(n);
+            if deficit > best_deficit {
+                best_deficit = deficit;
+                best = i;
+            }
+        }
+        placed[best] += 1;
+        order.push(best);
+    }
+    order
 }
 
 /// Runs the mill: settle, spin up to speed, warm up, measure. `progress(fraction)` is called
 /// now and then with the fraction of the steps done.
 pub fn run_mill(spec: &MillSpec, progress: &mut dyn FnMut(f64)) -> Result<MillResult> {
-    run_mill_observed(spec, progress, None)
+    run_mill_from(spec, None, progress, None)
 }
 
 /// An observer of the measuring window: called with the world, may fail (e.g. a file writer).
@@ -266,16 +649,45 @@ pub type Snapshot<'a> = &'a mut dyn FnMut(&World) -> Result<()>;
 pub fn run_mill_observed(
     spec: &MillSpec,
     progress: &mut dyn FnMut(f64),
+    snapshot: Option<(f64, Snapshot<'_>)>,
+) -> Result<MillResult> {
+    run_mill_from(spec, None, progress, snapshot)
+}
+
+/// Runs the mill from the start (`start = None`: settle, spin up, warm up, measure) or continues
+/// a run from its checkpoint ([`MillResult::checkpoint`], e.g. serialised to JSON and read
+/// back): the phases the checkpoint has been through are skipped (those it had not finished are
+/// completed first, with its own step counters), and a further measuring window of
+/// `spec.measure_revolutions` follows. A continued run follows exactly the trajectory of an
+/// uninterrupted one: N steps, saved, restored and M more give bit for bit the state after N + M
+/// steps in one go. The mill must be the one of the checkpoint (same drum, balls, contact
+/// parameters, time step and speed; an error says which differs); the measuring window, the
+/// cut-off, the threads and the snapshots may change. The result's spectrum, powers and
+/// contacts are those of the new window only.
+pub fn run_mill_from(
+    spec: &MillSpec,
+    start: Option<MillCheckpoint>,
+    progress: &mut dyn FnMut(f64),
     mut snapshot: Option<(f64, Snapshot<'_>)>,
 ) -> Result<MillResult> {
-    let mut w = spec.build()?;
-    let dt = w.dt;
+    let ball_sizes = spec.ball_counts()?;
+    let phases = spec.phases();
     let omega = spec.omega();
-    let rev_s = std::f64::consts::TAU / omega;
-    let settle_steps = (spec.settle_s / dt).ceil() as u64;
-    let warm_steps = (spec.warmup_revolutions * rev_s / dt).ceil() as u64;
-    let measure_steps = (spec.measure_revolutions * rev_s / dt).ceil() as u64;
-    let total = settle_steps + warm_steps + measure_steps;
+    let (mut w, spin_up_step, warmup_end_step, windows, resumed_at_s) = match start {
+        None => (spec.build()?, phases.settle, phases.settle + phases.warmup, 0, None),
+        Some(cp) => {
+            spec.check_checkpoint(&cp)?;
+            let mut w = cp.world;
+            w.set_threads(spec.threads)?;
+            let t = w.time;
+            (w, cp.spin_up_step, cp.warmup_end_step, cp.windows, Some(t))
+        }
+    };
+    let dt = w.dt;
+    let settle_steps = spin_up_step.saturating_sub(w.steps);
+    let warm_steps = warmup_end_step.saturating_sub(w.steps.max(spin_up_step));
+    let measure_steps = phases.measure;
+    let total = (settle_steps + warm_steps + measure_steps).max(1);
     // Steps are taken in chunks (the thread pool is entered once per chunk).
     const CHUNK: u64 = 128;
     let mut done = 0u64;
@@ -335,9 +747,11 @@ pub fn run_mill_observed(
     progress(1.0);
     Ok(MillResult {
         n_balls: w.len(),
+        ball_sizes,
         dt_s: dt,
         steps: w.steps,
         simulated_s: w.time,
+        resumed_at_s,
         measured_s: window_end - window_start,
         wall_s,
         particle_steps_per_s: (w.len() as f64 * timed_steps as f64) / wall_s.max(1e-9),
@@ -359,6 +773,14 @@ pub fn run_mill_observed(
         rolling_model: spec.rolling.name().to_string(),
         threads: w.threads(),
         events,
+        checkpoint: MillCheckpoint {
+            format: MillCheckpoint::FORMAT.to_string(),
+            spin_up_step,
+            warmup_end_step,
+            omega_rad_s: omega,
+            windows: windows + 1,
+            world: w,
+        },
     })
 }
 
@@ -380,5 +802,105 @@ mod tests {
                 assert!(w.pos[i].distance(w.pos[j]) >= 0.025);
             }
         }
+        // The square liner is the 90-degree case of the general one.
+        let general = MillSpec {
+            liner: Liner::Lifters { count: 8, height_m: 0.010, top_width_m: 0.010, face_angle_deg: 90.0 },
+            ..MillSpec::default()
+        };
+        assert_eq!(general.drum().unwrap(), s.drum().unwrap());
+        assert_eq!(general.build().unwrap().pos, w.pos);
+        assert_eq!(
+            s.ball_counts().unwrap(),
+            vec![BallCount { diameter_m: 0.025, mass_fraction: 1.0, count: 467, actual_mass_fraction: 1.0 }]
+        );
+    }
+
+    fn mix(sizes: &[(f64, f64)]) -> Vec<BallSize> {
+        sizes.iter().map(|&(d, f)| BallSize { diameter_m: d, mass_fraction: f }).collect()
+    }
+
+    #[test]
+    fn two_size_mix_meets_the_mass_fractions_within_a_ball() {
+        let spec = MillSpec { ball_sizes: mix(&[(0.030, 0.7), (0.020, 0.3)]), ..MillSpec::default() };
+        let counts = spec.ball_counts().unwrap();
+        let v = spec.ball_volume_m3();
+        for c in &counts {
+            let v_ball = std::f64::consts::PI / 6.0 * c.diameter_m.powi(3);
+            // Within half a ball of the size's share of the charge volume.
+            assert!((c.count as f64 * v_ball - c.mass_fraction * v).abs() <= 0.5 * v_ball, "{c:?}");
+        }
+        assert_eq!(counts.iter().map(|c| c.count).collect::<Vec<_>>(), vec![189, 273]);
+        assert_eq!(spec.ball_count(), 462);
+        assert!((spec.largest_ball_m() - 0.030).abs() < 1e-15 && (spec.smallest_ball_m() - 0.020).abs() < 1e-15);
+        // The time step follows the smallest ball (M-37), the critical speed the largest (M-32).
+        let small = MillSpec { ball_diameter_m: 0.020, ..MillSpec::default() };
+        assert_eq!(spec.time_step(), small.time_step());
+        let big = MillSpec { ball_diameter_m: 0.030, ..MillSpec::default() };
+        assert_eq!(spec.omega(), big.omega());
+        // J = 0.3 does not fit the lattice of the 30 mm ball (the fine grid packs it), J = 0.2
+        // does: both are interleaved and free of overlaps.
+        for (filling, n30, n20, lattice) in [(0.3, 189, 273, false), (0.2, 126, 182, true)] {
+            let spec = MillSpec { filling, ..spec.clone() };
+            assert_eq!(spec.lattice_sites().len() >= n30 + n20, lattice);
+            let w = spec.build().unwrap();
+            assert_eq!(w.len(), n30 + n20);
+            let big = w.radius.iter().filter(|&&r| r == 0.015).count();
+            assert_eq!((big, w.len() - big), (n30, n20));
+            for i in 0..w.len() {
+                for j in i + 1..w.len() {
+                    assert!(w.pos[i].distance(w.pos[j]) >= 1.05 * (w.radius[i] + w.radius[j]) - 1e-12);
+                }
+            }
+            // Not segregated: the lower half of the bed has the mix's share of 30 mm balls.
+            let mut z: Vec<f64> = w.pos.iter().map(|p| p.z).collect();
+            z.sort_by(f64::total_cmp);
+            let z_mid = z[z.len() / 2];
+            let low: Vec<usize> = (0..w.len()).filter(|&i| w.pos[i].z < z_mid).collect();
+            let low30 = low.iter().filter(|&&i| w.radius[i] == 0.015).count();
+            let share = (low30 as f64 / low.len() as f64) / (n30 as f64 / w.len() as f64);
+            assert!((share - 1.0).abs() < 0.2, "J = {filling}: {low30} of {}", low.len());
+        }
+    }
+
+    #[test]
+    fn ball_size_errors_are_clear() {
+        let bad = |sizes: &[(f64, f64)]| {
+            MillSpec { ball_sizes: mix(sizes), ..MillSpec::default() }.build().unwrap_err().to_string()
+        };
+        assert!(bad(&[(0.03, 0.5), (0.02, 0.4)]).contains("sum to 0.9"), "{}", bad(&[(0.03, 0.5), (0.02, 0.4)]));
+        assert!(bad(&[(0.03, 0.5 + 2e-9), (0.02, 0.5)]).contains("not normalised"));
+        assert!(bad(&[(0.03, 1.2), (0.02, -0.2)]).contains("positive"));
+        assert!(bad(&[(0.03, 0.5), (0.03, 0.5)]).contains("twice"));
+        assert!(bad(&[(0.0, 0.5), (0.03, 0.5)]).contains("diameter"));
+        assert!(bad(&[(0.03, 1.0 - 1e-7), (0.02, 1e-7)]).contains("no ball of 20 mm"));
+        // Within the tolerance is fine, and the counts are those of the exact fractions.
+        let ok = MillSpec { ball_sizes: mix(&[(0.03, 0.7 + 4e-10), (0.02, 0.3)]), ..MillSpec::default() };
+        assert_eq!(ok.ball_count(), 462);
+        assert_eq!(MillSpec { ball_sizes: mix(&[(0.03, 0.5)]), ..MillSpec::default() }.ball_count(), 0);
+    }
+
+    #[test]
+    fn a_mix_with_many_small_balls_is_packed_densely() {
+        // 40/30/20 mm at J = 0.3: 3.7 times as many lattice sites of the 40 mm ball as a 40 mm
+        // charge would need, more than the drum holds; the fine grid packs them.
+        let spec = MillSpec {
+            ball_sizes: mix(&[(0.040, 0.3), (0.030, 0.4), (0.020, 0.3)]),
+            liner: Liner::Lifters { count: 8, height_m: 0.010, top_width_m: 0.010, face_angle_deg: 60.0 },
+            ..MillSpec::default()
+        };
+        let w = spec.build().unwrap();
+        assert_eq!(w.len(), spec.ball_count());
+        let drum = &w.drum.as_ref().unwrap().drum;
+        for i in 0..w.len() {
+            let p = w.pos[i];
+            assert!(p.x.hypot(p.z) + w.radius[i] < drum.radius_m - 0.010);
+            assert!(p.y - w.radius[i] > 0.0 && p.y + w.radius[i] < drum.length_m);
+            for j in i + 1..w.len() {
+                assert!(p.distance(w.pos[j]) >= 1.05 * (w.radius[i] + w.radius[j]) - 1e-12);
+            }
+        }
+        // Too full a drum is an insertion error, not a panic.
+        let full = MillSpec { filling: 0.59, ..spec };
+        assert!(matches!(full.build(), Err(DemError::Insertion(_))));
     }
 }

@@ -261,11 +261,32 @@ impl OreMillSpec {
 
 /// Runs a batch grind; `progress` gets the fraction done.
 pub fn run_ore_mill(spec: &OreMillSpec, progress: &mut dyn FnMut(f64)) -> Result<OreMillResult> {
+    run_ore_mill_observed(spec, progress, &mut |_| Ok(()))
+}
+
+/// [`run_ore_mill`] with an observer called with the world at every sampling time, the feed
+/// first (e.g. to write snapshots); its error stops the run.
+pub fn run_ore_mill_observed(
+    spec: &OreMillSpec,
+    progress: &mut dyn FnMut(f64),
+    observer: &mut dyn FnMut(&World) -> Result<()>,
+) -> Result<OreMillResult> {
     let (mut w, n_balls, n_feed) = spec.build()?;
+    observer(&w)?;
     let ore_mass = w.ore_product(&spec.sieves_m)?.particle_mass_kg;
     let dt = w.dt;
-    let total_steps = (spec.grind_s / dt).ceil() as u64;
-    let every = ((spec.sample_every_s / dt).round() as u64).max(1);
+    // Whole steps covering the grind (a time that is a whole number of steps up to rounding
+    // gives exactly that number); sample k at the step nearest to k intervals, the last at the end.
+    let total_steps = ((spec.grind_s / dt) * (1.0 - 1e-12)).ceil() as u64;
+    // (A mark closer than half an interval to the end is dropped: the end is sampled anyway.)
+    let every = spec.sample_every_s / dt;
+    let mut marks: Vec<u64> = (1..)
+        .map(|k| (k as f64 * every).round() as u64)
+        .take_while(|&m| (m as f64) < total_steps as f64 - 0.5 * every)
+        .filter(|&m| m > 0)
+        .collect();
+    marks.dedup();
+    marks.push(total_steps);
     let mut samples = vec![OreMillSample {
         time_s: 0.0,
         product: w.ore_product(&spec.sieves_m)?,
@@ -280,8 +301,7 @@ pub fn run_ore_mill(spec: &OreMillSpec, progress: &mut dyn FnMut(f64)) -> Result
     let keep = |e: &CollisionEvent| {
         (e.i as usize) < n_balls && (e.kind == CollisionKind::BallWall || (e.j as usize) < n_balls)
     };
-    while done < total_steps {
-        let target = (done + every).min(total_steps);
+    for &target in &marks {
         let (mut p_steps, tw) = (0.0, Instant::now());
         while done < target {
             let k = (target - done).min(64);
@@ -297,6 +317,7 @@ pub fn run_ore_mill(spec: &OreMillSpec, progress: &mut dyn FnMut(f64)) -> Result
             breakage_events: w.breakage_records().len(),
             particle_steps_per_s: p_steps / tw.elapsed().as_secs_f64().max(1e-12),
         });
+        observer(&w)?;
         progress(done as f64 / total_steps as f64);
     }
     let wall_s = t0.elapsed().as_secs_f64();

@@ -6,16 +6,18 @@
 //! The progeny's cumulative mass fraction finer than `x` is King's `P(x) = t_n(t10, alpha)` at
 //! `n = D / x` (`D` the parent's diameter; `P(D) = 1`, `P -> 0` as `x -> 0`). Between `D` and the
 //! cut-off the sizes are cut into classes of ratio `2^(1 / classes_per_octave)`; class `k` gets the
-//! mass `M [P(x_k) - P(x_{k+1})]` in expectation: it is filled with spheres whose diameters are drawn inside the class by number from King's curve (on 8
-//! sub-intervals) while the next one still fits;
-//! the sphere that does not fit is placed with probability (mass left) / (its mass) (unless the
-//! spheres would then outweigh the parent). The classes are independent (no mass carries from
-//! one to the next: a carry would be biased, since a negative one cannot be paid back by a
-//! class that places nothing). The fines mass is `M` minus the spheres' masses, so mass is
-//! conserved to rounding and the fines are right in expectation. The progeny's mass distribution
-//! follows `P` class by class within one sphere's mass, and in expectation closely, even in
-//! the coarse classes that hold less than one sphere's mass per event (a single parent's t_2 of
-//! King's curve, ~5 % coarser than D/2, is below the 12.5 % of one D/2 sphere).
+//! mass `M [P(x_k) - P(x_{k+1})]` in expectation: its budget is the mass not yet placed times
+//! `[P(x_k) - P(x_{k+1})] / P(x_k)`, the share King's curve gives the class of everything finer
+//! than its top (so that a coarse piece drawn above its expectation leaves proportionally less
+//! to all finer classes, and less below it more; the expected mass left at class `k` is
+//! `M P(x_k)`). The class is filled with spheres whose diameters are drawn inside it by number
+//! from King's curve (on 8 sub-intervals) while the next one fits the budget; the sphere that
+//! does not fit is placed with probability (budget left) / (its mass), unless the spheres would
+//! then outweigh the parent. The fines mass is `M` minus the spheres' masses, so mass is
+//! conserved to rounding. The progeny's mass distribution follows `P` in expectation, even in
+//! the coarse classes that hold less than one sphere's mass per event (a single parent's t_2
+//! of King's curve, ~5 % coarser than D/2, is below the 12.5 % of one D/2 sphere), and each
+//! event's distribution below its coarsest pieces has King's shape.
 //!
 //! # Placement
 //! Spheres are placed from the largest down at random points of the parent's volume where they
@@ -156,7 +158,15 @@ pub fn generate_progeny<R: rand::Rng + ?Sized>(spec: &ProgenySpec, rng: &mut R) 
     let mut placed_mass = 0.0;
     for w in bounds.windows(2) {
         let (hi, lo) = (w[0], w[1]);
-        let mut budget = m0 * (passing(hi) - passing(lo));
+        // The class's share of the mass still to place, as King's curve divides the mass finer
+        // than its top: `E[remaining at class k] = M P(x_k)` (by induction), so the class gets
+        // `M [P(x_k) - P(x_{k+1})]` in expectation.
+        let p_hi = passing(hi);
+        if p_hi <= 0.0 {
+            break;
+        }
+        let remaining = m0 - placed_mass;
+        let mut budget = remaining * ((p_hi - passing(lo)) / p_hi).clamp(0.0, 1.0);
         // Sizes inside the class follow King's curve by number: sub-interval s (of SUB, equal in
         // ln d) is picked with probability proportional to its mass over its mean sphere mass,
         // then the size is log-uniform inside it.
@@ -183,9 +193,9 @@ pub fn generate_progeny<R: rand::Rng + ?Sized>(spec: &ProgenySpec, rng: &mut R) 
                 budget -= m;
                 continue;
             }
-            // The class's last sphere does not fit in what is left: it is placed with
-            // probability budget / m, so that the class gets its mass in expectation (unless
-            // the spheres would then outweigh the parent).
+            // The class's last sphere does not fit in its budget: it is placed with probability
+            // budget / m, so that the class gets its budget in expectation (unless the spheres
+            // would then outweigh the parent).
             if budget > 0.0 && placed_mass + m <= m0 && rng.random::<f64>() * m < budget {
                 diameters.push(d);
                 placed_mass += m;

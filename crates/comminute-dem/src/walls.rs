@@ -477,15 +477,29 @@ pub struct Drum {
     pub end_plates: bool,
     /// The lifter bars; lifter `k` has wall id `10 + k`.
     pub lifters: Vec<Lifter>,
+    /// Whether the shell, the end plates and the lifters are walls (the default). `false`: the
+    /// drum has no analytic wall and only carries the rotation (the angle and speed of
+    /// [`crate::world::DrumState`]) of the triangle-mesh walls that turn with it
+    /// ([`crate::mesh::MeshMotion::Rotating`]), e.g. an STL drum: see [`Drum::without_walls`].
+    #[serde(default = "analytic_walls_default")]
+    pub analytic_walls: bool,
+}
+
+fn analytic_walls_default() -> bool {
+    true
 }
 
 impl Drum {
     /// A triangle mesh of the drum in the lab frame at angle `theta` (for visualisation): the shell
     /// as `segments` quads along the length, the lifter bars as extruded prisms; end plates are left
-    /// open so the charge stays visible. Returns (vertices, triangles).
+    /// open so the charge stays visible. Returns (vertices, triangles), both empty for a drum
+    /// without analytic walls.
     pub fn triangulate(&self, theta: f64, segments: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
         let mut v: Vec<[f64; 3]> = Vec::new();
         let mut t: Vec<[u32; 3]> = Vec::new();
+        if !self.analytic_walls {
+            return (v, t);
+        }
         let mut push = |p: DVec3| {
             let q = to_lab_frame(p, theta);
             v.push([q.x, q.y, q.z]);
@@ -532,7 +546,8 @@ impl Drum {
 
     /// A smooth drum of inner diameter `d_m` and length `l_m` with end plates.
     pub fn smooth(d_m: f64, l_m: f64) -> Result<Self> {
-        let drum = Self { radius_m: 0.5 * d_m, length_m: l_m, end_plates: true, lifters: Vec::new() };
+        let drum =
+            Self { radius_m: 0.5 * d_m, length_m: l_m, end_plates: true, lifters: Vec::new(), analytic_walls: true };
         drum.validate()?;
         Ok(drum)
     }
@@ -548,7 +563,7 @@ impl Drum {
     /// A drum with end plates and `count` equal bars `bar`, equally spaced, the first at +x.
     pub fn with_lifters(d_m: f64, l_m: f64, count: usize, bar: LifterBar) -> Result<Self> {
         let lifters = (0..count).map(|k| Lifter { bar, angle_rad: TAU * k as f64 / count as f64 }).collect();
-        let drum = Self { radius_m: 0.5 * d_m, length_m: l_m, end_plates: true, lifters };
+        let drum = Self { radius_m: 0.5 * d_m, length_m: l_m, end_plates: true, lifters, analytic_walls: true };
         drum.validate()?;
         Ok(drum)
     }
@@ -556,6 +571,16 @@ impl Drum {
     /// The same drum, periodic along y (no end plates) when `periodic` is true.
     pub fn periodic(mut self, periodic: bool) -> Self {
         self.end_plates = !periodic;
+        self
+    }
+
+    /// The same drum without analytic walls: no contact with its shell, end plates or lifters,
+    /// and an empty [`Drum::triangulate`]. Its [`crate::world::DrumState`] still turns, carrying
+    /// the mesh walls that rotate with it: an STL drum in place of the analytic one is
+    /// `Drum::smooth(d, l)?.without_walls()` plus a [`crate::mesh::MeshWall::rotating`] in
+    /// [`crate::world::World::meshes`].
+    pub fn without_walls(mut self) -> Self {
+        self.analytic_walls = false;
         self
     }
 
@@ -624,8 +649,12 @@ impl Drum {
         self.add_contacts(p_lab, radius, pose, out);
     }
 
-    /// Appends the sphere's contacts with the drum's walls to `out` (not cleared).
+    /// Appends the sphere's contacts with the drum's walls to `out` (not cleared); none when the
+    /// drum has no analytic walls ([`Drum::without_walls`]).
     pub fn add_contacts(&self, p_lab: DVec3, radius: f64, pose: &DrumPose, out: &mut WallContacts) {
+        if !self.analytic_walls {
+            return;
+        }
         let p = pose.to_drum(p_lab);
         let mut push = |wall_id: u32, overlap_m: f64, n_drum: DVec3, cp_drum: DVec3| {
             let contact_point = pose.to_lab(cp_drum);

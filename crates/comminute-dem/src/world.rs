@@ -14,6 +14,7 @@ use glam::DVec3;
 use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force};
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
+use crate::mesh::{MESH_WALL_ID_BASE, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
 use crate::neighbor::{Pair, build_pairs};
 use crate::spectrum::angle_from_bottom;
 use crate::walls::{Drum, DrumPose, Plane, WALL_END_Y0, WALL_END_YL, WallContacts, axial_torque};
@@ -239,6 +240,12 @@ pub struct World {
     pub drum: Option<DrumState>,
     /// Static planes.
     pub planes: Vec<Plane>,
+    /// Triangle-mesh walls (STL): fixed, translating, or turning with `drum` (see
+    /// [`crate::mesh`]; their wall ids start at [`MESH_WALL_ID_BASE`]). The contacts of a rotating
+    /// mesh add to the drum torque like the analytic drum's, and count in the shell histogram
+    /// unless their normal is within 60 degrees of the axis (end plates).
+    #[serde(default)]
+    pub meshes: Vec<MeshWall>,
     skin: f64,
     pub(crate) pairs: Vec<Pair>,
     pub(crate) pair_contacts: Vec<Contact>,
@@ -288,6 +295,7 @@ impl World {
             materials: None,
             drum: None,
             planes: Vec::new(),
+            meshes: Vec::new(),
             skin: 0.0,
             pairs: Vec::new(),
             pair_contacts: Vec::new(),
@@ -367,7 +375,8 @@ impl World {
         e
     }
 
-    /// The contacts of a sphere at `p` of radius `r` with the drum and the planes (clears `out`).
+    /// The contacts of a sphere at `p` of radius `r` with the drum, the planes and the meshes
+    /// (clears `out`).
     pub(crate) fn wall_contacts_at(&self, p: DVec3, r: f64, out: &mut WallContacts) {
         out.clear();
         if let Some(ds) = &self.drum {
@@ -375,6 +384,10 @@ impl World {
         }
         for (k, plane) in self.planes.iter().enumerate() {
             plane.contacts(p, r, 1000 + k as u32, out);
+        }
+        if !self.meshes.is_empty() {
+            let pose = self.drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega));
+            add_mesh_contacts(&self.meshes, p, r, pose.as_ref(), self.time, out);
         }
     }
 
@@ -393,7 +406,7 @@ impl World {
             .sum()
     }
 
-    fn ensure_neighbours(&mut self) {
+    pub(crate) fn ensure_neighbours(&mut self) {
         let n = self.len();
         let max_r = self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
         if self.skin == 0.0 {
@@ -520,6 +533,7 @@ impl World {
             material,
             drum,
             planes,
+            meshes,
             wall_slots,
             pair_out,
             wall_out,
@@ -529,6 +543,7 @@ impl World {
         let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
             (&*pos, &*vel, &*omega, &*vel_pred, &*omega_pred, &*radius, &*mass);
         let (ball_ball, ball_wall, drum, planes) = (&*ball_ball, &*ball_wall, &*drum, &*planes);
+        let meshes = &*meshes;
         let (materials, material) = (&*materials, &*material);
         // Ball-ball pairs.
         let pair = |(&(i, j), c): (&Pair, &mut Contact)| -> PairOut {
@@ -601,6 +616,9 @@ impl World {
             for (pk, plane) in planes.iter().enumerate() {
                 plane.contacts(pos[i], radius[i], 1000 + pk as u32, contacts);
             }
+            if !meshes.is_empty() {
+                add_mesh_contacts(meshes, pos[i], radius[i], pose.as_ref(), t, contacts);
+            }
             let mut seen = [false; MAX_WALL_CONTACTS];
             for wc in contacts.iter() {
                 let slot = match slots.iter().position(|s| s.wall_id == wc.wall_id) {
@@ -620,7 +638,8 @@ impl World {
                 let a = ri - 0.5 * wc.overlap_m;
                 let v_rel = vel[i] + omega[i].cross(-a * nrm) - wc.wall_velocity;
                 let v_pred = vel_pred[i] + omega_pred[i].cross(-a * nrm) - wc.wall_velocity;
-                let is_drum = wc.wall_id < 1000;
+                // The analytic drum's walls and the meshes turning with it.
+                let is_drum = wc.wall_id < 1000 || is_rotating_mesh_id(meshes, wc.wall_id, drum.is_some());
                 let wall_omega = match (drum, is_drum) {
                     (Some(ds), true) => DVec3::new(0.0, ds.omega, 0.0),
                     _ => DVec3::ZERO,
@@ -668,6 +687,7 @@ impl World {
                     if histogram
                         && wc.wall_id != WALL_END_Y0
                         && wc.wall_id != WALL_END_YL
+                        && (wc.wall_id < MESH_WALL_ID_BASE || wc.normal.y.abs() < 0.5)
                         && let Some(ds) = drum
                         && (out.n_angles as usize) < MAX_WALL_CONTACTS
                     {

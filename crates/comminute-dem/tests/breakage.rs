@@ -132,6 +132,7 @@ fn ore_mass(w: &World) -> f64 {
 #[test]
 fn mass_is_conserved_and_no_energy_is_created_through_many_breakage_events() {
     let mut w = box_world(1);
+    w.check_breakage_energy(true);
     let m0 = ore_mass(&w);
     let n0 = w.len();
     let mut e_prev = w.mechanical_energy();
@@ -175,7 +176,11 @@ fn mass_is_conserved_and_no_energy_is_created_through_many_breakage_events() {
     assert!(records >= 20, "only {records} breakage events");
     assert!(w.breakage_records().iter().any(|r| r.particle_id >= n0 as u64), "no progeny broke again");
     assert!(((m1 - m0) / m0).abs() < 1e-12, "mass {m0} -> {m1}");
-    assert!(worst_at_breakage <= 1e-6 * e0, "energy rose by {worst_at_breakage} J at a breakage event");
+    // Across the replacements themselves (the world's energy just before and just after), no
+    // energy appears.
+    let jump = c.max_energy_jump_j.unwrap();
+    eprintln!("largest energy change across a replacement: {jump:e} J");
+    assert!(jump <= 1e-12 * e0, "a replacement created {jump} J");
     // Over the whole run, energy plus dissipation (the integrator's step-to-step wobble, ~2e-3 of
     // E0 at these 60 m/s impacts, aside) has not grown.
     let (e1, d1) = (w.mechanical_energy(), w.totals.e_normal + w.totals.e_tangential + w.totals.e_rolling);
@@ -335,6 +340,9 @@ fn ore_in_a_ball_mill_breaks_with_exact_mass_and_a_product_that_only_gets_finer(
             assert!(b + 1e-15 >= *a, "the product got coarser: {a} -> {b}");
         }
     }
+    // The feed and four samples, the last at the end of the grind.
+    assert_eq!(r.samples.len(), 5);
+    assert!((r.samples[4].time_s - 0.04).abs() < r.dt_s);
     assert!(r.breakage_events > 0);
     assert!(r.samples.last().unwrap().product.passing[4] > r.samples[0].product.passing[4]);
 }

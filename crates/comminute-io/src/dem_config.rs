@@ -2,6 +2,39 @@
 //! `comminute simulate`) or a free-form scene of listed particles and planes. Units are in the
 //! field names; unknown keys are errors; invalid values are reported with their dotted key.
 //!
+//! A mill may have trapezoidal lifters and a ball mix (see `examples/dem-mill-mix.toml`):
+//!
+//! ```toml
+//! version = 1
+//! [mill]
+//! ball_sizes_mm = [40, 30, 20]          # instead of ball_mm
+//! ball_mass_fractions = [0.3, 0.4, 0.3] # positive, summing to 1 within 1e-9
+//! liner = "trapezoid"                   # square | smooth | trapezoid
+//! lifters = 8
+//! lifter_height_mm = 10
+//! lifter_top_width_mm = 10              # or lifter_width_mm
+//! lifter_face_angle_deg = 60            # side face to shell tangent, (0, 90]
+//! ```
+//!
+//! A mill with an ore charge that breaks in the DEM (batch grinding; the `[ore]` keys are in
+//! [`crate::ore_config`], see `examples/dem-ore-mill.toml`):
+//!
+//! ```toml
+//! version = 1
+//! [mill]
+//! diameter_m = 0.15
+//! [ore]
+//! material = "copper_ore"
+//! king_alpha = 0.8
+//! feed_sizes_mm = [6.0]
+//! feed_mass_fractions = [1.0]
+//! powder_filling = 0.6
+//! cutoff_mm = 1.5
+//! grind_s = 0.5
+//! ```
+//!
+//! A scene:
+//!
 //! ```toml
 //! version = 1
 //! [run]
@@ -226,6 +259,7 @@ pub struct PlaneToml {
 struct DemToml {
     version: u32,
     mill: Option<MillToml>,
+    ore: Option<crate::ore_config::OreMillToml>,
     run: Option<RunToml>,
     contact: Option<ContactToml>,
     particle_material: Option<ElasticToml>,
@@ -245,6 +279,10 @@ struct DemToml {
 pub enum DemConfig {
     /// A standard mill.
     Mill(MillToml),
+    /// A standard mill with an ore charge that breaks (`[mill]` and `[ore]`): batch grinding
+    /// (see [`crate::ore_config`]; the ore's spec needs the mill's, so it is built by the caller
+    /// with [`crate::ore_config::ore_mill_spec`]).
+    OreMill(MillToml, Box<crate::ore_config::OreMillToml>),
     /// A free-form scene.
     Scene(SceneSpec),
 }
@@ -267,7 +305,23 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
             return Err(key_err(path, "mill", "a mill configuration has no [run], [[particle]] or [[plane]] tables"));
         }
         m.validate(path, "mill")?;
+        // `ball_mm` has a default, so whether it was written is read off the table itself.
+        let table: toml::Table = parse_toml(path, text)?;
+        if m.ball_sizes_mm.is_some()
+            && table.get("mill").and_then(toml::Value::as_table).is_some_and(|t| t.contains_key("ball_mm"))
+        {
+            return Err(key_err(path, "mill.ball_mm", "give either ball_mm or ball_sizes_mm (a mix), not both"));
+        }
+        if let Some(ore) = raw.ore {
+            if m.ball_sizes_mm.is_some() {
+                return Err(key_err(path, "mill.ball_sizes_mm", "an ore mill has one ball size in this version"));
+            }
+            return Ok(DemConfig::OreMill(m, Box::new(ore)));
+        }
         return Ok(DemConfig::Mill(m));
+    }
+    if raw.ore.is_some() {
+        return Err(key_err(path, "ore", "an ore charge needs a [mill]"));
     }
     let run = raw.run.ok_or_else(|| key_err(path, "run", "a scene needs a [run] table (or give a [mill])"))?;
     if raw.particle.is_empty() {
@@ -450,6 +504,57 @@ mod tests {
         }
         let m = parse_dem_config(Path::new("m.toml"), "version = 1\n[mill]\nspeed_fraction = 0.75\n").unwrap();
         assert!(matches!(m, DemConfig::Mill(ref x) if x.speed_fraction == 0.75 && x.diameter_m == 0.30));
+    }
+
+    #[test]
+    fn mill_lifters_and_ball_mixes() {
+        let mill = |body: &str| parse_dem_config(Path::new("m.toml"), &format!("version = 1\n[mill]\n{body}"));
+        let m = match mill(
+            "ball_sizes_mm = [40, 30, 20]\nball_mass_fractions = [0.3, 0.4, 0.3]\nliner = \"trapezoid\"\n\
+             lifter_top_width_mm = 12\nlifter_face_angle_deg = 60\n",
+        )
+        .unwrap()
+        {
+            DemConfig::Mill(m) => m,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(m.lifter_width_mm, 12.0);
+        assert_eq!(m.lifter_face_angle_deg, Some(60.0));
+        let mix = m.ball_mix();
+        assert_eq!(mix.len(), 3);
+        assert!((mix[2].diameter_m - 0.020).abs() < 1e-15 && mix[2].mass_fraction == 0.3);
+        // The cache key of a mill without the new keys is what it was.
+        let plain = match mill("").unwrap() {
+            DemConfig::Mill(m) => m,
+            other => panic!("{other:?}"),
+        };
+        assert!(!plain.cache_key().contains("face_angle") && !plain.cache_key().contains("ball_sizes"));
+        for (body, key, what) in [
+            ("ball_sizes_mm = [40, 30]\nball_mass_fractions = [0.5, 0.4]\n", "mill.ball_mass_fractions", "sum to 0.9"),
+            ("ball_sizes_mm = [40, 30]\n", "mill.ball_mass_fractions", "several"),
+            ("ball_sizes_mm = [40, 30]\nball_mass_fractions = [1]\n", "mill.ball_mass_fractions", "1 values"),
+            ("ball_mass_fractions = [1]\n", "mill.ball_mass_fractions", "needs ball_sizes_mm"),
+            ("ball_mm = 25\nball_sizes_mm = [25]\n", "mill.ball_mm", "not both"),
+            ("ball_sizes_mm = [40, -3]\nball_mass_fractions = [0.5, 0.5]\n", "mill.ball_sizes_mm[1]", "positive"),
+            ("liner = \"trapezoid\"\n", "mill.lifter_face_angle_deg", "needs"),
+            ("liner = \"trapezoid\"\nlifter_face_angle_deg = 95\n", "mill.lifter_face_angle_deg", "(0, 90]"),
+            ("lifter_face_angle_deg = 60\n", "mill.lifter_face_angle_deg", "trapezoid"),
+            ("lifter_angle_deg = 60\n", "lifter_angle_deg", "unknown"),
+        ] {
+            let e = mill(body).unwrap_err().to_string();
+            assert!(e.contains(key) && e.contains(what), "{body}: {e}");
+        }
+        // One size in a list needs no fraction.
+        assert!(mill("ball_sizes_mm = [25]\n").is_ok());
+        // The example.
+        let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/dem-mill-mix.toml");
+        match read_dem_config(&example).unwrap() {
+            DemConfig::Mill(m) => {
+                assert_eq!(m.ball_sizes_mm, Some(vec![40.0, 30.0, 20.0]));
+                assert_eq!(m.liner, crate::simulate_config::LinerToml::Trapezoid);
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

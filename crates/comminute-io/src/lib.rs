@@ -24,9 +24,11 @@
 
 pub mod atomic;
 pub mod dem_config;
+pub mod dwt_config;
 pub mod error;
 pub mod labdata;
 pub mod material_toml;
+pub mod ore_config;
 pub mod pbm_config;
 pub mod simulate_config;
 pub mod table;

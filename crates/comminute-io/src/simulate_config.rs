@@ -12,10 +12,13 @@
 //! speed_fraction = 0.68        # of critical, M-32
 //! ball_filling = 0.30          # J
 //! ball_mm = 25.0
-//! liner = "square"             # or "smooth"
-//! lifters = 8                  # square bars, height and width in mm
+//! liner = "square"             # or "smooth", or "trapezoid" (with lifter_face_angle_deg)
+//! lifters = 8                  # bars, height and (top) width in mm
 //! lifter_height_mm = 10.0
-//! lifter_width_mm = 10.0
+//! lifter_width_mm = 10.0       # or lifter_top_width_mm
+//! # lifter_face_angle_deg = 60 # trapezoid bars: side face to shell tangent, (0, 90]
+//! # ball_sizes_mm = [40, 30]   # `comminute dem run` only: a ball mix instead of ball_mm,
+//! # ball_mass_fractions = [0.6, 0.4]  # by mass, summing to 1
 //! rolling = "edem"             # edem | liggghts | none
 //! warmup_revolutions = 2.0
 //! measure_revolutions = 3.0
@@ -95,6 +98,8 @@ pub enum LinerToml {
     Square,
     /// A smooth shell.
     Smooth,
+    /// Trapezoidal lifter bars (`lifter_face_angle_deg`, M-38).
+    Trapezoid,
 }
 
 /// Rolling friction model of the DEM.
@@ -174,21 +179,34 @@ pub struct MillToml {
     /// Ball filling J.
     #[serde(default = "d_filling")]
     pub ball_filling: f64,
-    /// Ball diameter (mm).
+    /// Ball diameter (mm) of a one-size charge.
     #[serde(default = "d_ball")]
     pub ball_mm: f64,
+    /// A ball mix instead of `ball_mm` (`comminute dem run` only): the diameters (mm), with
+    /// `ball_mass_fractions`; give one or the other, not both.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ball_sizes_mm: Option<Vec<f64>>,
+    /// Mass fraction of each of `ball_sizes_mm` (positive, summing to 1 within 1e-9; never
+    /// normalised). May be left out for one size.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ball_mass_fractions: Option<Vec<f64>>,
     /// Liner profile.
     #[serde(default = "d_liner")]
     pub liner: LinerToml,
-    /// Number of lifter bars (square liner).
+    /// Number of lifter bars (square or trapezoid liner).
     #[serde(default = "d_lifters")]
     pub lifters: usize,
     /// Lifter height (mm).
     #[serde(default = "d_lifter_mm")]
     pub lifter_height_mm: f64,
-    /// Lifter width (mm).
-    #[serde(default = "d_lifter_mm")]
+    /// Lifter width (mm): the width of a square bar, the top width of a trapezoidal one (also
+    /// read as `lifter_top_width_mm`).
+    #[serde(default = "d_lifter_mm", alias = "lifter_top_width_mm")]
     pub lifter_width_mm: f64,
+    /// Face angle of trapezoidal bars (degrees between a side face and the shell tangent, in
+    /// (0, 90]; 90 = rectangular): needed with `liner = "trapezoid"`, 90 if given for square bars.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lifter_face_angle_deg: Option<f64>,
     /// Rolling friction model.
     #[serde(default = "d_rolling")]
     pub rolling: RollingToml,
@@ -259,10 +277,87 @@ impl MillToml {
         if self.ball_mm * 1e-3 * 2.0 >= self.diameter_m {
             return Err(key_err(path, &format!("{key}.ball_mm"), "balls must be smaller than half the mill diameter"));
         }
-        if self.liner == LinerToml::Square && self.lifters == 0 {
-            return Err(key_err(path, &format!("{key}.lifters"), "a square liner needs at least one lifter"));
+        if self.liner != LinerToml::Smooth && self.lifters == 0 {
+            return Err(key_err(path, &format!("{key}.lifters"), "a liner with lifter bars needs at least one"));
+        }
+        let angle_key = format!("{key}.lifter_face_angle_deg");
+        match (self.liner, self.lifter_face_angle_deg) {
+            (LinerToml::Trapezoid, None) => {
+                return Err(key_err(path, &angle_key, "liner = \"trapezoid\" needs the face angle of its bars"));
+            }
+            (LinerToml::Trapezoid, Some(a)) if !(a.is_finite() && a > 0.0 && a <= 90.0) => {
+                return Err(key_err(path, &angle_key, format!("must lie in (0, 90], got {a}")));
+            }
+            (LinerToml::Square, Some(a)) if a != 90.0 => {
+                return Err(key_err(
+                    path,
+                    &angle_key,
+                    format!("square bars have 90-degree faces: for {a} degrees set liner = \"trapezoid\""),
+                ));
+            }
+            (LinerToml::Smooth, Some(_)) => {
+                return Err(key_err(path, &angle_key, "a smooth liner has no lifter bars"));
+            }
+            _ => {}
+        }
+        match (&self.ball_sizes_mm, &self.ball_mass_fractions) {
+            (None, None) => {}
+            (None, Some(_)) => {
+                return Err(key_err(path, &format!("{key}.ball_mass_fractions"), "needs ball_sizes_mm"));
+            }
+            (Some(sizes), fractions) => {
+                let sizes_key = format!("{key}.ball_sizes_mm");
+                if sizes.is_empty() {
+                    return Err(key_err(path, &sizes_key, "give at least one ball size"));
+                }
+                for (k, &d) in sizes.iter().enumerate() {
+                    pos(&format!("ball_sizes_mm[{k}]"), d)?;
+                    if d * 1e-3 * 2.0 >= self.diameter_m {
+                        return Err(key_err(
+                            path,
+                            &format!("{sizes_key}[{k}]"),
+                            "balls must be smaller than half the mill diameter",
+                        ));
+                    }
+                }
+                let fractions_key = format!("{key}.ball_mass_fractions");
+                let fractions = match fractions {
+                    Some(f) if f.len() == sizes.len() => f.clone(),
+                    Some(f) => {
+                        return Err(key_err(
+                            path,
+                            &fractions_key,
+                            format!("has {} values for {} ball sizes", f.len(), sizes.len()),
+                        ));
+                    }
+                    None if sizes.len() == 1 => vec![1.0],
+                    None => return Err(key_err(path, &fractions_key, "is needed with several ball sizes")),
+                };
+                comminute_dem::mill::validate_ball_sizes(&self.ball_sizes(sizes, &fractions))
+                    .map_err(|e| key_err(path, &fractions_key, e.to_string()))?;
+            }
         }
         Ok(())
+    }
+
+    fn ball_sizes(&self, sizes: &[f64], fractions: &[f64]) -> Vec<comminute_dem::mill::BallSize> {
+        sizes
+            .iter()
+            .zip(fractions)
+            .map(|(&d, &f)| comminute_dem::mill::BallSize { diameter_m: d * 1e-3, mass_fraction: f })
+            .collect()
+    }
+
+    /// The ball mix of `ball_sizes_mm` (m, mass fractions); empty for a one-size charge
+    /// (`ball_mm`). Call after [`MillToml::validate`].
+    pub fn ball_mix(&self) -> Vec<comminute_dem::mill::BallSize> {
+        match &self.ball_sizes_mm {
+            None => Vec::new(),
+            Some(sizes) => {
+                let fractions = self.ball_mass_fractions.clone().unwrap_or_else(|| vec![1.0; sizes.len()]);
+                self.ball_sizes(sizes, &fractions)
+            }
+        }
     }
 
     /// A stable text key of everything that changes the DEM result (for caching spectra).
@@ -529,6 +624,13 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
     let resolve = |p: &PathBuf| if p.is_absolute() { p.clone() } else { base.join(p) };
     let mill = raw.mill.clone().unwrap_or_default();
     mill.validate(path, "mill")?;
+    if mill.ball_sizes_mm.is_some() {
+        return Err(key_err(
+            path,
+            "mill.ball_sizes_mm",
+            "the mechanistic model takes one ball size (ball_mm) in this version; run ball mixes with `comminute dem run`",
+        ));
+    }
     let environment = match &raw.spectrum {
         None => EnvironmentSource::Dem,
         Some(s) => {
@@ -705,6 +807,12 @@ mod tests {
             (DEFAULT_SIMULATE_TOML.replace("times_min = [0.5, 1,", "times_min = [1, 0.5,"), "output.times_min[1]"),
             (DEFAULT_SIMULATE_TOML.replace("ball_mm = 25.0", "ball_mm = 25.0\nballs_mm = 3"), "balls_mm"),
             (DEFAULT_SIMULATE_TOML.replace("[output]", "[numerics]\nrtol = -1\n[output]"), "numerics.rtol"),
+            // Ball mixes are for `dem run` (the mechanistic model takes one ball size).
+            (DEFAULT_SIMULATE_TOML.replace("ball_mm = 25.0", "ball_sizes_mm = [25]"), "mill.ball_sizes_mm"),
+            (
+                DEFAULT_SIMULATE_TOML.replace("liner = \"square\"", "liner = \"trapezoid\""),
+                "mill.lifter_face_angle_deg",
+            ),
         ];
         for (text, key) in cases {
             let e = parse_simulate_config(Path::new("c.toml"), &text).unwrap_err().to_string();

@@ -289,10 +289,13 @@ mod tests {
         let pos = [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0]];
         let d = [20.0, 3.5];
         let damage = [0.0, 0.25];
-        let text = particles_vtu_with(&pos, &[0.01, 0.00175], &[[0.0; 3]; 2], &[1, 1], &[
-            ("diameter_mm", &d),
-            ("damage", &damage),
-        ]);
+        let text = particles_vtu_with(
+            &pos,
+            &[0.01, 0.00175],
+            &[[0.0; 3]; 2],
+            &[1, 1],
+            &[("diameter_mm", &d), ("damage", &damage)],
+        );
         check_nesting(&text);
         let arrs = arrays(&text);
         assert_eq!(nums::<f64>(named(&arrs, "diameter_mm")), d);

@@ -1,12 +1,14 @@
-//! `comminute dem mill`: the DEM of a standard tumbling mill (M-34 .. M-39).
+//! `comminute dem mill`: the DEM of a standard tumbling mill (M-34 .. M-39), with square,
+//! trapezoidal or no lifters (M-38), one ball size or a mix, and exact checkpoints; `comminute
+//! dem run`: the same from a `[mill]` configuration, or a free-form scene.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use comminute_dem::contact::RollingModel;
 use comminute_dem::events::CollisionKind;
-use comminute_dem::mill::{Liner, MillResult, MillSpec, run_mill, run_mill_observed};
+use comminute_dem::mill::{BallSize, Liner, MillCheckpoint, MillResult, MillSpec, run_mill_from, validate_ball_sizes};
 use comminute_dem::spectrum::liggghts_reference;
 use serde_json::json;
 
@@ -32,11 +34,13 @@ pub struct RunArgs {
     /// Threads (a scene's `[run] threads` otherwise; 1 for mills).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Scenes: write the final state to this file (JSON), to continue with --resume.
+    /// Write the final state to this file (JSON), to continue with --resume.
     #[arg(long, value_name = "FILE.json")]
     pub checkpoint: Option<PathBuf>,
-    /// Scenes: start from a state written by --checkpoint (the config's particles are ignored)
-    /// and run `duration_s` more.
+    /// Start from a state written by --checkpoint and run on exactly as an uninterrupted run
+    /// would: scenes run `duration_s` more (the config's particles are ignored); mills skip the
+    /// settling and warm-up already done and measure `measure_revolutions` more (the [mill] must
+    /// be the checkpoint's).
     #[arg(long, value_name = "FILE.json")]
     pub resume: Option<PathBuf>,
 }
@@ -62,10 +66,14 @@ pub struct OutputArgs {
 /// Liner profile.
 #[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LinerChoice {
-    /// 8 square bars 10 mm high and 10 mm wide (the reference geometry), first at +x.
+    /// Square bars, by default 8 bars 10 mm high and 10 mm wide (the reference geometry), the
+    /// first at +x.
     Square,
     /// A smooth shell.
     Smooth,
+    /// Trapezoidal bars: the top width, and the face angle between a side and the shell
+    /// tangent (--lifter-face-angle-deg, needed).
+    Trapezoid,
 }
 
 /// Rolling friction model.
@@ -94,12 +102,29 @@ pub struct MillArgs {
     /// Ball filling J (fraction of the mill volume occupied by the bed at rest, porosity 0.4).
     #[arg(long, default_value_t = 0.30)]
     pub filling: f64,
-    /// Ball size (mm).
-    #[arg(long, default_value_t = 25.0)]
-    pub ball_mm: f64,
+    /// Ball size (mm), or several separated by commas (a mix, with --ball-mass-fractions).
+    #[arg(long, value_delimiter = ',', default_value = "25", value_name = "MM[,MM...]")]
+    pub ball_mm: Vec<f64>,
+    /// Mass fraction of each --ball-mm size, separated by commas (positive, summing to 1 within
+    /// 1e-9; not normalised).
+    #[arg(long, value_delimiter = ',', value_name = "F[,F...]")]
+    pub ball_mass_fractions: Option<Vec<f64>>,
     /// Liner profile.
     #[arg(long, value_enum, default_value_t = LinerChoice::Square)]
     pub lifters: LinerChoice,
+    /// Number of lifter bars (square or trapezoid; default 8).
+    #[arg(long)]
+    pub lifter_count: Option<usize>,
+    /// Lifter height (mm; default 10).
+    #[arg(long)]
+    pub lifter_height_mm: Option<f64>,
+    /// Lifter (top) width (mm; default 10).
+    #[arg(long)]
+    pub lifter_top_width_mm: Option<f64>,
+    /// Face angle of trapezoidal bars (degrees between a side face and the shell tangent, in
+    /// (0, 90]; 90 = square).
+    #[arg(long)]
+    pub lifter_face_angle_deg: Option<f64>,
     /// Rolling friction model.
     #[arg(long, value_enum, default_value_t = RollingChoice::Edem)]
     pub rolling: RollingChoice,
@@ -121,6 +146,14 @@ pub struct MillArgs {
     /// Threads of the contact loops (results are identical for any number).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
+    /// Write the state at the end of the run to this file (JSON), to continue with --resume.
+    #[arg(long, value_name = "FILE.json")]
+    pub checkpoint: Option<PathBuf>,
+    /// Continue from a state written by --checkpoint (same mill options): the settling and
+    /// warm-up are done, and --measure-revs more are measured, on exactly the trajectory of an
+    /// uninterrupted run.
+    #[arg(long, value_name = "FILE.json")]
+    pub resume: Option<PathBuf>,
     #[command(flatten)]
     pub output: OutputArgs,
 }
@@ -136,6 +169,9 @@ fn summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Value {
     let s = &r.spectrum;
     json!({
         "n_balls": r.n_balls,
+        "ball_sizes": r.ball_sizes.iter().map(|b| json!({"diameter_mm": b.diameter_m * 1e3, "mass_fraction": b.mass_fraction,
+            "count": b.count, "actual_mass_fraction": b.actual_mass_fraction})).collect::<Vec<_>>(),
+        "resumed_at_s": r.resumed_at_s,
         "steps": r.steps,
         "dt_s": r.dt_s,
         "simulated_s": r.simulated_s,
@@ -166,20 +202,78 @@ fn summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Value {
     })
 }
 
+/// The liner of `dem mill`'s options.
+fn liner(a: &MillArgs) -> Result<Liner> {
+    let count = a.lifter_count.unwrap_or(8);
+    let height_m = a.lifter_height_mm.unwrap_or(10.0) * 1e-3;
+    let width_m = a.lifter_top_width_mm.unwrap_or(10.0) * 1e-3;
+    if a.lifters == LinerChoice::Smooth {
+        if a.lifter_count.is_some()
+            || a.lifter_height_mm.is_some()
+            || a.lifter_top_width_mm.is_some()
+            || a.lifter_face_angle_deg.is_some()
+        {
+            bail!("--lifters smooth has no bars: leave out the --lifter-* options");
+        }
+        return Ok(Liner::Smooth);
+    }
+    if count == 0 {
+        bail!("--lifter-count must be at least 1");
+    }
+    for (name, v) in [("--lifter-height-mm", height_m), ("--lifter-top-width-mm", width_m)] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{name} must be positive, got {}", v * 1e3);
+        }
+    }
+    Ok(match (a.lifters, a.lifter_face_angle_deg) {
+        (LinerChoice::Square, None | Some(90.0)) => Liner::SquareLifters { count, height_m, width_m },
+        (LinerChoice::Square, Some(angle)) => {
+            bail!("square lifters have 90-degree faces: for {angle} degrees use --lifters trapezoid")
+        }
+        (_, None) => bail!("--lifters trapezoid needs --lifter-face-angle-deg (in (0, 90])"),
+        (_, Some(angle)) => {
+            if !(angle.is_finite() && angle > 0.0 && angle <= 90.0) {
+                bail!("--lifter-face-angle-deg must lie in (0, 90], got {angle}");
+            }
+            Liner::Lifters { count, height_m, top_width_m: width_m, face_angle_deg: angle }
+        }
+    })
+}
+
+/// The ball charge of `dem mill`'s options: one size (today's `--ball-mm 25`) or a mix.
+fn ball_sizes(a: &MillArgs) -> Result<Vec<BallSize>> {
+    for &d in &a.ball_mm {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--ball-mm must be positive, got {d}");
+        }
+    }
+    let n = a.ball_mm.len();
+    let fractions = match &a.ball_mass_fractions {
+        None if n == 1 => return Ok(Vec::new()),
+        None => bail!("--ball-mm with {n} sizes needs --ball-mass-fractions (one per size, summing to 1)"),
+        Some(f) if f.len() != n => bail!("--ball-mass-fractions has {} values for {n} ball sizes", f.len()),
+        Some(f) => f,
+    };
+    let sizes: Vec<BallSize> =
+        a.ball_mm.iter().zip(fractions).map(|(&d, &f)| BallSize { diameter_m: d * 1e-3, mass_fraction: f }).collect();
+    validate_ball_sizes(&sizes).map_err(|e| anyhow!("--ball-mm / --ball-mass-fractions: {e}"))?;
+    Ok(sizes)
+}
+
 fn mill(global: &Global, a: &MillArgs) -> Result<String> {
     if a.threads == 0 {
         bail!("--threads must be at least 1");
     }
+    let ball_sizes = ball_sizes(a)?;
+    let liner = liner(a)?;
     let spec = MillSpec {
         diameter_m: a.diameter_m,
         length_m: a.length_m,
         speed_fraction: a.speed_fraction,
         filling: a.filling,
-        ball_diameter_m: a.ball_mm * 1e-3,
-        liner: match a.lifters {
-            LinerChoice::Square => Liner::SquareLifters { count: 8, height_m: 0.010, width_m: 0.010 },
-            LinerChoice::Smooth => Liner::Smooth,
-        },
+        ball_diameter_m: a.ball_mm.iter().fold(0.0, |m: f64, &d| m.max(d)) * 1e-3,
+        ball_sizes,
+        liner,
         rolling: match a.rolling {
             RollingChoice::Edem => RollingModel::Edem,
             RollingChoice::Liggghts => RollingModel::Liggghts,
@@ -193,12 +287,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         threads: a.threads,
         ..MillSpec::default()
     };
-    for (name, v) in [
-        ("--diameter-m", a.diameter_m),
-        ("--length-m", a.length_m),
-        ("--ball-mm", a.ball_mm),
-        ("--measure-revs", a.measure_revs),
-    ] {
+    for (name, v) in [("--diameter-m", a.diameter_m), ("--length-m", a.length_m), ("--measure-revs", a.measure_revs)] {
         if !(v.is_finite() && v > 0.0) {
             bail!("{name} must be positive, got {v}");
         }
@@ -209,14 +298,50 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
     if !(a.speed_fraction > 0.0 && a.speed_fraction < 2.0) {
         bail!("--speed-fraction must lie in (0, 2), got {}", a.speed_fraction);
     }
-    let mill_json = serde_json::json!({"diameter_m": a.diameter_m, "length_m": a.length_m, "speed_fraction": a.speed_fraction,
-        "filling": a.filling, "ball_mm": a.ball_mm, "lifters": format!("{:?}", a.lifters).to_lowercase()});
-    execute_mill(global, &spec, &a.output, &mill_json)
+    let ball_mm = if a.ball_mm.len() == 1 { json!(a.ball_mm[0]) } else { json!(a.ball_mm) };
+    let mut mill_json = json!({"diameter_m": a.diameter_m, "length_m": a.length_m, "speed_fraction": a.speed_fraction,
+        "filling": a.filling, "ball_mm": ball_mm, "lifters": format!("{:?}", a.lifters).to_lowercase()});
+    if let Some(f) = &a.ball_mass_fractions {
+        mill_json["ball_mass_fractions"] = json!(f);
+    }
+    if let Some((count, bar)) = spec.liner.bars() {
+        mill_json["lifter_count"] = json!(count);
+        mill_json["lifter_height_mm"] = json!(bar.height_m * 1e3);
+        mill_json["lifter_top_width_mm"] = json!(bar.top_width_m * 1e3);
+        mill_json["lifter_face_angle_deg"] = json!(bar.face_angle_deg);
+    }
+    let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
+    execute_mill(global, &spec, &a.output, &mill_json, files)
+}
+
+/// The checkpoint files of a mill run: the state to continue from, and the file to write the
+/// final state to.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CheckpointFiles<'a> {
+    /// Continue from this checkpoint.
+    pub resume: Option<&'a Path>,
+    /// Write the final state here.
+    pub checkpoint: Option<&'a Path>,
+}
+
+/// Reads a mill checkpoint written by `--checkpoint`.
+fn read_mill_checkpoint(p: &Path) -> Result<MillCheckpoint> {
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    serde_json::from_str(&text).with_context(|| {
+        format!("{}: not a mill checkpoint written by `dem mill --checkpoint` (or `dem run` of a [mill])", p.display())
+    })
 }
 
 /// Runs a mill and writes/prints its results (shared by `dem mill` and `dem run`); `mill_json`
-/// describes the mill in the summary.
-pub fn execute_mill(global: &Global, spec: &MillSpec, o: &OutputArgs, mill_json: &serde_json::Value) -> Result<String> {
+/// describes the mill in the summary; `files` the checkpoint to continue from and to write.
+pub fn execute_mill(
+    global: &Global,
+    spec: &MillSpec,
+    o: &OutputArgs,
+    mill_json: &serde_json::Value,
+    files: CheckpointFiles<'_>,
+) -> Result<String> {
+    let start = files.resume.map(read_mill_checkpoint).transpose()?;
     if let Some(out) = &o.out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
@@ -246,13 +371,16 @@ pub fn execute_mill(global: &Global, spec: &MillSpec, o: &OutputArgs, mill_json:
                 k += 1;
                 Ok(())
             };
-            run_mill_observed(spec, &mut progress, Some((every, &mut snap)))?
+            run_mill_from(spec, start, &mut progress, Some((every, &mut snap)))?
         }
         (Some(_), None) => bail!("--vtk-every-s needs --out DIR"),
-        (None, _) => run_mill(spec, &mut progress)?,
+        (None, _) => run_mill_from(spec, start, &mut progress, None)?,
     };
     if let Some(b) = &bar {
         b.finish_and_clear();
+    }
+    if let Some(p) = files.checkpoint {
+        write_file(p, &serde_json::to_string(&r.checkpoint)?)?;
     }
     let sum = summary(&r, mill_json);
     if let Some(out) = &o.out {
@@ -267,8 +395,19 @@ pub fn execute_mill(global: &Global, spec: &MillSpec, o: &OutputArgs, mill_json:
     }
     let s = &r.spectrum;
     let opt = |x: Option<f64>| x.map_or_else(|| "n/a".to_string(), |v| num(v * 1e3));
-    let mut out = format!(
-        "DEM mill: {} balls, dt = {} s, {} steps ({} s simulated, {} s measured) in {} s: {} particle-steps/s on {} thread\n",
+    let sizes = if r.ball_sizes.len() > 1 {
+        let list: Vec<String> =
+            r.ball_sizes.iter().map(|b| format!("{} of {} mm", b.count, num(b.diameter_m * 1e3))).collect();
+        format!(" ({})", list.join(", "))
+    } else {
+        String::new()
+    };
+    let mut out = match r.resumed_at_s {
+        Some(t) => format!("continued from the checkpoint at {} s\n", num(t)),
+        None => String::new(),
+    };
+    out.push_str(&format!(
+        "DEM mill: {} balls{sizes}, dt = {} s, {} steps ({} s simulated, {} s measured) in {} s: {} particle-steps/s on {} thread\n",
         r.n_balls,
         num(r.dt_s),
         r.steps,
@@ -277,7 +416,7 @@ pub fn execute_mill(global: &Global, spec: &MillSpec, o: &OutputArgs, mill_json:
         num(r.wall_s),
         num(r.particle_steps_per_s),
         r.threads
-    );
+    ));
     out.push_str(&format!(
         "power: {} W from the shell torque ({} W as wall work), {} W from dissipation (normal {}, tangential {}, rolling {}); charge energy change {} W\n",
         num(r.power_torque_w),
@@ -307,8 +446,9 @@ pub fn execute_mill(global: &Global, spec: &MillSpec, o: &OutputArgs, mill_json:
     }
     let is_lab = (spec.diameter_m - 0.3).abs() < 1e-9
         && (spec.length_m - 0.3).abs() < 1e-9
-        && (spec.ball_diameter_m - 0.025).abs() < 1e-12
-        && (spec.liner == MillSpec::default().liner || spec.liner == Liner::Smooth);
+        && r.ball_sizes.len() == 1
+        && (r.ball_sizes[0].diameter_m - 0.025).abs() < 1e-12
+        && (spec.liner.bars() == MillSpec::default().liner.bars() || spec.liner == Liner::Smooth);
     if is_lab {
         let reference = liggghts_reference();
         let mill = if spec.liner == Liner::Smooth { &reference.smooth } else { &reference.lifters };
@@ -323,6 +463,9 @@ pub fn execute_mill(global: &Global, spec: &MillSpec, o: &OutputArgs, mill_json:
             dir.display(),
             if o.collisions { ", collisions.csv" } else { "" }
         ));
+    }
+    if let Some(p) = files.checkpoint {
+        out.push_str(&format!("wrote the checkpoint {} (continue with --resume)\n", p.display()));
     }
     Ok(out)
 }
@@ -356,12 +499,39 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
     }
     match read_dem_config(&a.config)? {
         DemConfig::Mill(m) => {
-            if a.checkpoint.is_some() || a.resume.is_some() {
-                bail!("--checkpoint and --resume are for scenes in this version (not mills)");
+            let mut spec = crate::commands::simulate::mill_spec(&m);
+            spec.threads = a.threads.unwrap_or(1);
+            let mut mill_json = serde_json::to_value(&m)?;
+            if m.ball_sizes_mm.is_some()
+                && let Some(t) = mill_json.as_object_mut()
+            {
+                // `ball_mm` keeps its default beside a mix: leave it out of the summary.
+                t.remove("ball_mm");
+            }
+            let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
+            execute_mill(global, &spec, &a.output, &mill_json, files)
+        }
+        DemConfig::OreMill(m, ore) => {
+            if a.resume.is_some() || a.checkpoint.is_some() {
+                bail!("--checkpoint and --resume are not available for ore mills in this version");
+            }
+            if a.output.collisions {
+                bail!("--collisions is not available for ore mills in this version");
             }
             let mut spec = crate::commands::simulate::mill_spec(&m);
             spec.threads = a.threads.unwrap_or(1);
-            execute_mill(global, &spec, &a.output, &serde_json::to_value(&m)?)
+            let user = match &global.materials {
+                Some(p) => comminute_io::material_toml::read_materials(p)?,
+                None => Vec::new(),
+            };
+            let ore_spec = comminute_io::ore_config::ore_mill_spec(&a.config, &ore, spec, &user)?;
+            let vtk = a.output.vtk_every_s.is_some();
+            let sum =
+                crate::commands::ore_mill::execute_ore_mill(&ore_spec, a.output.out.as_deref(), a.output.quiet, vtk)?;
+            if global.json {
+                return json(&sum);
+            }
+            Ok(crate::commands::ore_mill::human_summary(&sum))
         }
         DemConfig::Scene(mut scene) => {
             if let Some(t) = a.threads {

@@ -2,8 +2,10 @@
 
 pub mod breakage;
 pub mod dem;
+pub mod dwt;
 pub mod fit;
 pub mod materials;
+pub mod ore_mill;
 pub mod pbm;
 pub mod power;
 pub mod psd;

@@ -78,7 +78,7 @@ pub struct DemRecord {
     pub particle_steps_per_s: f64,
 }
 
-/// The DEM mill of a `[mill]` table.
+/// The DEM mill of a `[mill]` table (validated: see [`MillToml::validate`]).
 pub fn mill_spec(m: &MillToml) -> MillSpec {
     MillSpec {
         diameter_m: m.diameter_m,
@@ -86,11 +86,18 @@ pub fn mill_spec(m: &MillToml) -> MillSpec {
         speed_fraction: m.speed_fraction,
         filling: m.ball_filling,
         ball_diameter_m: m.ball_mm * 1e-3,
+        ball_sizes: m.ball_mix(),
         liner: match m.liner {
             LinerToml::Square => Liner::SquareLifters {
                 count: m.lifters,
                 height_m: m.lifter_height_mm * 1e-3,
                 width_m: m.lifter_width_mm * 1e-3,
+            },
+            LinerToml::Trapezoid => Liner::Lifters {
+                count: m.lifters,
+                height_m: m.lifter_height_mm * 1e-3,
+                top_width_m: m.lifter_width_mm * 1e-3,
+                face_angle_deg: m.lifter_face_angle_deg.unwrap_or(90.0),
             },
             LinerToml::Smooth => Liner::Smooth,
         },

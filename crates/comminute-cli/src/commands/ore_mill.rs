@@ -1,0 +1,374 @@
+//! Batch grinding of an ore charge in the DEM mill (`dem run` with `[mill]` and `[ore]`), and the
+//! population-balance prediction of the same grind with the same breakage functions: the
+//! mechanistic model (MODELS.md section 6) fed with the media's collision spectrum of the DEM
+//! run, the ore's fracture-energy distribution and damage (M-9 .. M-14), t10 from M-2 and King's
+//! t-family (M-3) with the ore's alpha, no surface breakage (the DEM has none).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use comminute_core::SieveSeries;
+use comminute_dem::breakage::T10Model;
+use comminute_dem::events::CollisionKind;
+use comminute_dem::ore_mill::{OreMillResult, OreMillSpec, run_ore_mill_observed};
+use comminute_mechanistic::model::{MechanisticModel, ModelOptions};
+use comminute_mechanistic::spectrum::{CollisionEnvironment, CollisionType, ContactGeometry};
+use comminute_report::{Chart, Series, render_svg};
+use serde_json::json;
+
+use crate::common::{progress_bar, progress_update, write_file};
+
+/// The population-balance prediction on the DEM's sieves.
+pub struct PbmPrediction {
+    /// Cumulative passing at the DEM's sieves at each DEM sampling time.
+    pub passing: Vec<Vec<f64>>,
+    /// Collision frequencies of the media used (ball-ball, ball-wall, per s).
+    pub frequency_per_s: [f64; 2],
+    /// Why the prediction could not be made, if it could not.
+    pub skipped: Option<String>,
+}
+
+/// Spectrum bins per decade of the media's spectrum.
+const BINS_PER_DECADE: usize = 10;
+
+/// The mechanistic model's prediction of the DEM grind.
+pub fn pbm_prediction(spec: &OreMillSpec, r: &OreMillResult) -> Result<PbmPrediction> {
+    let c = &spec.charge;
+    let mill = &spec.mill;
+    let grind = r.samples.last().map_or(spec.grind_s, |s| s.time_s);
+    let cutoff = mill.cutoff_j;
+    let (mut bb, mut bw) = (Vec::new(), Vec::new());
+    for e in &r.media_events {
+        match e.kind {
+            CollisionKind::BallBall => bb.push(e.e_normal_j),
+            CollisionKind::BallWall => bw.push(e.e_normal_j),
+        }
+    }
+    let freq = |v: &[f64]| v.iter().filter(|&&e| e >= cutoff).count() as f64 / grind;
+    let frequency_per_s = [freq(&bb), freq(&bw)];
+    let skip = |why: String| Ok(PbmPrediction { passing: Vec::new(), frequency_per_s, skipped: Some(why) });
+    let (alpha, t10_is_tavares) = (c.ore.alpha, matches!(c.ore.t10, T10Model::Tavares(_)));
+    if !t10_is_tavares {
+        return skip(
+            "the ore's t10 follows the JK model M-1; the mechanistic model uses M-2 (t10 = \"tavares\")".into(),
+        );
+    }
+    let r_ball = r.world.radius[..r.n_balls].iter().fold(0.0_f64, |a, &x| a.max(x));
+    let b = &mill.ball;
+    let g_bb = ContactGeometry::from_bodies(r_ball, r_ball, b.young_pa, b.poisson, b.young_pa, b.poisson)?;
+    let g_bw = ContactGeometry::from_bodies(r_ball, f64::INFINITY, b.young_pa, b.poisson, b.young_pa, b.poisson)?;
+    let mut types = Vec::new();
+    for (name, e, f, g) in [("ball-ball", &bb, frequency_per_s[0], g_bb), ("ball-wall", &bw, frequency_per_s[1], g_bw)]
+    {
+        if f > 0.0 {
+            types.push(CollisionType::from_samples(name, e, cutoff, f, BINS_PER_DECADE, g)?);
+        }
+    }
+    if types.is_empty() {
+        return skip(format!("no media collision above the {cutoff} J cut-off in the DEM run"));
+    }
+    let env = CollisionEnvironment::new(types)?;
+    // Classes of ratio sqrt(2) centred on the coarsest feed size, down below the finest sieve.
+    let d_max = c.feed_sizes_m.iter().fold(0.0_f64, |a, &d| a.max(d));
+    let top = d_max * 2f64.powf(0.25);
+    let finest = spec.sieves_m.iter().fold(f64::INFINITY, |a, &x| a.min(x));
+    let count = ((top / finest).ln() / 2f64.sqrt().ln()).ceil() as usize + 2;
+    let sieves = SieveSeries::geometric(top, 2f64.sqrt(), count.max(3))?;
+    let mut material = c.ore.material.clone();
+    material.density_kg_m3 = c.elastic.density_kg_m3;
+    if let T10Model::Tavares(t) = c.ore.t10 {
+        material.t10_a_pct = t.a_pct;
+        material.t10_b_prime = t.b_prime;
+    }
+    let opts = ModelOptions { surface_breakage: false, king_alpha: Some(alpha), ..ModelOptions::default() };
+    let model = MechanisticModel::new(&material, sieves.clone(), &env, r.ore_mass_kg, &opts)?;
+    let mut feed = vec![0.0; sieves.n_classes()];
+    for (&d, &f) in c.feed_sizes_m.iter().zip(&c.feed_mass_fractions) {
+        let k = (0..sieves.n_classes())
+            .find(|&i| d <= sieves.upper(i) && sieves.lower(i).is_none_or(|lo| d > lo))
+            .unwrap_or(sieves.sink());
+        feed[k] += f;
+    }
+    let times: Vec<f64> = r.samples.iter().map(|s| s.time_s).collect();
+    let batch = model.simulate(&feed, &times)?;
+    let passing =
+        batch.retained.iter().map(|ret| spec.sieves_m.iter().map(|&x| passing_at(&sieves, ret, x)).collect()).collect();
+    Ok(PbmPrediction { passing, frequency_per_s, skipped: None })
+}
+
+/// Cumulative passing of a class distribution at `x` (m), log-linear between the sieves.
+fn passing_at(sieves: &SieveSeries, retained: &[f64], x: f64) -> f64 {
+    let s = sieves.sizes();
+    let n = s.len();
+    // Passing at sieve k = the mass in classes k.. (class k lies below sieve k).
+    let at = |k: usize| retained[k..].iter().sum::<f64>().clamp(0.0, 1.0);
+    if x >= s[0] {
+        return 1.0;
+    }
+    if x <= s[n - 1] {
+        return at(n - 1) * (x / s[n - 1]);
+    }
+    let k = s.iter().position(|&v| v < x).unwrap_or(n - 1);
+    let (hi, lo) = (s[k - 1], s[k]);
+    let w = (x / lo).ln() / (hi / lo).ln();
+    at(k) + w * (at(k - 1) - at(k))
+}
+
+fn product_csv(sieves_m: &[f64], times: &[f64], passing: &[Vec<f64>]) -> String {
+    let mut s = String::from("time_s");
+    for x in sieves_m {
+        s.push_str(&format!(",passing_{}mm", comminute_report::fmt_sig(x * 1e3, 4)));
+    }
+    s.push('\n');
+    for (t, p) in times.iter().zip(passing) {
+        s.push_str(&format!("{t}"));
+        for v in p {
+            s.push_str(&format!(",{v}"));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// A VTK snapshot of the world: particles with their diameter (mm) and damage `1 - E / E0`
+/// (0 for unbreakable media), and the drum.
+fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()> {
+    let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let vel: Vec<[f64; 3]> = w.vel.iter().map(|v| [v.x, v.y, v.z]).collect();
+    let d_mm: Vec<f64> = w.radius.iter().map(|r| 2e3 * r).collect();
+    let damage: Vec<f64> = (0..w.len())
+        .map(|i| w.ore_strength(i).map_or(0.0, |s| 1.0 - s.fracture_energy_j_kg / s.initial_fracture_energy_j_kg))
+        .collect();
+    let text = comminute_io::vtk::particles_vtu_with(
+        &pos,
+        &w.radius,
+        &vel,
+        &w.material,
+        &[("diameter_mm", &d_mm), ("damage", &damage)],
+    );
+    comminute_io::vtk::write_vtu(&dir.join(format!("particles_{k:05}.vtu")), &text)?;
+    if let Some(d) = &w.drum {
+        let (v, t) = d.drum.triangulate(d.theta, 96);
+        comminute_io::vtk::write_vtu(&dir.join(format!("drum_{k:05}.vtu")), &comminute_io::vtk::triangles_vtu(&v, &t))?;
+    }
+    Ok(())
+}
+
+/// Runs the grind, compares with the population balance, writes the outputs into `out` (and
+/// VTK snapshots at the sampling times into `out/vtk` when `vtk`) and returns the summary.
+pub fn execute_ore_mill(spec: &OreMillSpec, out: Option<&Path>, quiet: bool, vtk: bool) -> Result<serde_json::Value> {
+    if let Some(out) = out {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    }
+    if spec.sieves_m.windows(2).any(|w| w[0] >= w[1]) {
+        bail!("[ore] sieves_mm must increase strictly");
+    }
+    let vtk_dir = match (vtk, out) {
+        (true, Some(out)) => {
+            let d = out.join("vtk");
+            std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+            Some(d)
+        }
+        (true, None) => bail!("VTK snapshots need --out DIR"),
+        (false, _) => None,
+    };
+    let bar = progress_bar("grinding", quiet);
+    let mut k = 0;
+    let mut observe = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
+        if let Some(d) = &vtk_dir {
+            snapshot(d, k, w).map_err(|e| comminute_dem::DemError::Observer(format!("{e:#}")))?;
+        }
+        k += 1;
+        Ok(())
+    };
+    let r = run_ore_mill_observed(spec, &mut |f| progress_update(&bar, f), &mut observe)?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let pbm = pbm_prediction(spec, &r)?;
+    let times: Vec<f64> = r.samples.iter().map(|s| s.time_s).collect();
+    let dem: Vec<Vec<f64>> = r.samples.iter().map(|s| s.product.passing.clone()).collect();
+    let last = r.samples.last().expect("the feed sample at least");
+    let sieves_mm: Vec<f64> = spec.sieves_m.iter().map(|x| x * 1e3).collect();
+    let sum = json!({
+        "command": "dem run (ore mill)",
+        "n_balls": r.n_balls,
+        "n_feed_particles": r.n_feed_particles,
+        "ore_mass_kg": r.ore_mass_kg,
+        "dt_s": r.dt_s,
+        "steps": r.steps,
+        "simulated_s": last.time_s,
+        "wall_s": r.wall_s,
+        "breakage_wall_s": r.breakage_wall_s,
+        "breakage_events": r.breakage_events,
+        "wall_s_per_breakage_event": if r.breakage_events > 0 { Some(r.breakage_wall_s / r.breakage_events as f64) } else { None },
+        "particles_final": last.particles,
+        "power_torque_w": r.power_torque_w,
+        "media_frequency_per_s": { "ball_ball": pbm.frequency_per_s[0], "ball_wall": pbm.frequency_per_s[1] },
+        "sieves_mm": sieves_mm,
+        "dem_passing_final": last.product.passing,
+        "pbm_passing_final": pbm.passing.last(),
+        "pbm_skipped": pbm.skipped,
+        "particle_steps_per_s": r.samples.iter().skip(1).map(|s| json!({"time_s": s.time_s, "particles": s.particles, "particle_steps_per_s": s.particle_steps_per_s})).collect::<Vec<_>>(),
+    });
+    if let Some(out) = out {
+        write_file(&out.join("product.csv"), &product_csv(&spec.sieves_m, &times, &dem))?;
+        if !pbm.passing.is_empty() {
+            write_file(&out.join("pbm-product.csv"), &product_csv(&spec.sieves_m, &times, &pbm.passing))?;
+        }
+        let mut b =
+            String::from("time_s,particle_id,parent_diameter_mm,specific_energy_j_kg,t10_pct,n_progeny,fines_mass_g\n");
+        for rec in r.world.breakage_records() {
+            b.push_str(&format!(
+                "{},{},{},{},{},{},{}\n",
+                rec.time_s,
+                rec.particle_id,
+                rec.parent_diameter_m * 1e3,
+                rec.specific_energy_j_kg,
+                rec.t10 * 100.0,
+                rec.n_progeny,
+                rec.fines_mass_kg * 1e3
+            ));
+        }
+        write_file(&out.join("breakage.csv"), &b)?;
+        let mut chart = Chart::new(
+            "Product size distribution: DEM (markers) and population balance (lines)",
+            "size (mm)",
+            "cumulative passing (%)",
+        );
+        chart.x_log = true;
+        chart.y_range = Some((0.0, 100.0));
+        for (k, t) in times.iter().enumerate() {
+            let pts = |p: &[f64]| sieves_mm.iter().zip(p).map(|(&x, &v)| (x, 100.0 * v)).collect::<Vec<_>>();
+            chart.series.push(Series::markers(format!("DEM t = {t:.3} s"), pts(&dem[k])));
+            if let Some(p) = pbm.passing.get(k) {
+                chart.series.push(Series::line(format!("PBM t = {t:.3} s"), pts(p)));
+            }
+        }
+        write_file(&out.join("product.svg"), &render_svg(&chart, 900, 600)?)?;
+        write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
+    }
+    Ok(sum)
+}
+
+/// A few lines for the terminal from the summary of [`execute_ore_mill`].
+pub fn human_summary(sum: &serde_json::Value) -> String {
+    let f = |k: &str| sum[k].as_f64().unwrap_or(f64::NAN);
+    let u = |k: &str| sum[k].as_u64().unwrap_or(0);
+    let mut s = format!(
+        "DEM ore mill: {} balls, {} feed particles ({} kg of ore), dt = {} s, {} steps ({} s ground) in {} s\n",
+        u("n_balls"),
+        u("n_feed_particles"),
+        crate::common::num(f("ore_mass_kg")),
+        crate::common::num(f("dt_s")),
+        u("steps"),
+        crate::common::num(f("simulated_s")),
+        crate::common::num(f("wall_s")),
+    );
+    s.push_str(&format!(
+        "breakage events: {} ({} s in replacements), particles at the end: {}; shell power {} W\n",
+        u("breakage_events"),
+        crate::common::num(f("breakage_wall_s")),
+        u("particles_final"),
+        crate::common::num(f("power_torque_w")),
+    ));
+    let sieves: Vec<f64> =
+        sum["sieves_mm"].as_array().map_or(Vec::new(), |a| a.iter().filter_map(|v| v.as_f64()).collect());
+    let col = |k: &str| -> Vec<f64> {
+        sum[k].as_array().map_or(Vec::new(), |a| a.iter().filter_map(|v| v.as_f64()).collect())
+    };
+    let (dem, pbm) = (col("dem_passing_final"), col("pbm_passing_final"));
+    s.push_str("size_mm  DEM_passing_%  PBM_passing_%\n");
+    for (k, x) in sieves.iter().enumerate() {
+        let p = pbm.get(k).map_or_else(|| "n/a".to_string(), |v| format!("{:.2}", 100.0 * v));
+        s.push_str(&format!(
+            "{:>7}  {:>13.2}  {:>13}\n",
+            crate::common::num(*x),
+            100.0 * dem.get(k).copied().unwrap_or(f64::NAN),
+            p
+        ));
+    }
+    if let Some(why) = sum["pbm_skipped"].as_str() {
+        s.push_str(&format!("population balance not computed: {why}\n"));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn passing_interpolates_between_sieves() {
+        let s = SieveSeries::geometric(8e-3, 2.0, 3).unwrap(); // 8, 4, 2 mm
+        let ret = [0.5, 0.3, 0.2]; // 8-4, 4-2, < 2
+        assert_eq!(passing_at(&s, &ret, 9e-3), 1.0);
+        assert!((passing_at(&s, &ret, 4e-3) - 0.5).abs() < 1e-12);
+        assert!((passing_at(&s, &ret, 2e-3) - 0.2).abs() < 1e-12);
+        let mid = passing_at(&s, &ret, (8e-3f64 * 4e-3).sqrt());
+        assert!((mid - 0.75).abs() < 1e-12, "{mid}");
+    }
+}
+
+#[cfg(test)]
+mod explore {
+    use super::*;
+    use comminute_breakage::t10::TavaresT10;
+    use comminute_core::material::builtin_material;
+    use comminute_dem::breakage::{BreakageCriterion, OreSpec, T10Energy};
+    use comminute_dem::contact::ElasticMaterial;
+    use comminute_dem::mill::{Liner, MillSpec};
+    use comminute_dem::ore_mill::OreCharge;
+
+    /// A small mill with a weakened copper ore (E_inf / `weaken`), for exploration.
+    pub fn spec(grind_s: f64, weaken: f64) -> OreMillSpec {
+        let mut m = builtin_material("copper_ore").unwrap();
+        m.e_inf_j_kg /= weaken;
+        OreMillSpec {
+            mill: MillSpec {
+                diameter_m: 0.15,
+                length_m: 0.06,
+                ball_diameter_m: 0.015,
+                filling: 0.35,
+                speed_fraction: 0.75,
+                liner: Liner::SquareLifters { count: 6, height_m: 0.006, width_m: 0.006 },
+                ..MillSpec::default()
+            },
+            charge: OreCharge {
+                ore: OreSpec {
+                    t10: T10Model::Tavares(TavaresT10 { a_pct: m.t10_a_pct, b_prime: m.t10_b_prime }),
+                    material: m,
+                    alpha: 0.8,
+                    criterion: BreakageCriterion::FractureEnergy,
+                },
+                elastic: ElasticMaterial::from_shear_modulus(2.9e9, 0.25, 2800.0),
+                restitution_ore_ore: 0.3,
+                restitution_ore_steel: 0.3,
+                mu_s: 0.5,
+                mu_r: 0.1,
+                feed_sizes_m: vec![0.006],
+                feed_mass_fractions: vec![1.0],
+                powder_filling: 0.6,
+                cutoff_diameter_m: 0.0015,
+                classes_per_octave: 4,
+                placement_tries: 10,
+                seed: 3,
+                t10_energy: T10Energy::Received,
+            },
+            grind_s,
+            sample_every_s: grind_s / 4.0,
+            sieves_m: vec![0.0015, 0.002, 0.003, 0.004, 0.005, 0.006],
+            dt_fraction: 0.2,
+        }
+    }
+
+    #[test]
+    #[ignore = "exploration: a few minutes in release"]
+    fn explore_small_mill() {
+        let grind: f64 = std::env::var("GRIND_S").ok().and_then(|s| s.parse().ok()).unwrap_or(0.5);
+        let weaken: f64 = std::env::var("WEAKEN").ok().and_then(|s| s.parse().ok()).unwrap_or(100.0);
+        let s = spec(grind, weaken);
+        let sum = execute_ore_mill(&s, Some(Path::new("/tmp/ore-mill-explore")), true, false).unwrap();
+        println!("{}", serde_json::to_string_pretty(&sum).unwrap());
+    }
+}

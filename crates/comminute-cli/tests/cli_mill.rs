@@ -1,0 +1,251 @@
+//! End-to-end tests of `comminute dem mill` and `comminute dem run` with a `[mill]`: lifters with
+//! a face angle, ball mixes, and checkpoints that resume exactly. A small mill (0.15 m x 0.10 m,
+//! 20 mm balls, J = 0.2: 51 balls) keeps them fast.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_comminute"))
+        .args(args)
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."))
+        .output()
+        .expect("binary runs")
+}
+
+fn ok_json(args: &[&str]) -> Value {
+    let mut a = args.to_vec();
+    a.push("--json");
+    let out = run(&a);
+    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(!out.status.success(), "{args:?} should fail");
+    assert!(out.stdout.is_empty(), "no partial output on failure");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+/// `dem mill` of the small mill with six 60-degree lifters, measuring `revs` revolutions.
+fn small_mill(revs: &str) -> Vec<String> {
+    [
+        "dem",
+        "mill",
+        "--diameter-m",
+        "0.15",
+        "--length-m",
+        "0.1",
+        "--filling",
+        "0.2",
+        "--ball-mm",
+        "20",
+        "--lifters",
+        "trapezoid",
+        "--lifter-face-angle-deg",
+        "60",
+        "--lifter-count",
+        "6",
+        "--lifter-height-mm",
+        "8",
+        "--lifter-top-width-mm",
+        "8",
+        "--settle-s",
+        "0.05",
+        "--warmup-revs",
+        "0.02",
+        "--quiet",
+        "--measure-revs",
+        revs,
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+fn args(v: &[String], more: &[&str]) -> Vec<String> {
+    v.iter().cloned().chain(more.iter().map(|s| s.to_string())).collect()
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// Measuring revolutions that give `steps` steps, and `2 steps` when doubled.
+fn revolutions_for(summary: &Value, steps: u64) -> f64 {
+    let rev_s = 60.0 / summary["rpm"].as_f64().unwrap();
+    (steps as f64 - 0.25) / (rev_s / summary["dt_s"].as_f64().unwrap())
+}
+
+fn world(path: &PathBuf) -> Value {
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    v["world"].clone()
+}
+
+#[test]
+fn dem_mill_resumes_exactly_from_its_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let probe = ok_json(&strs(&small_mill("0.001")));
+    assert_eq!(probe["n_balls"], 51);
+    assert_eq!(probe["mill"]["lifter_face_angle_deg"], 60.0);
+    assert_eq!(probe["mill"]["ball_mm"], 20.0);
+    assert!(probe["resumed_at_s"].is_null());
+    let m = revolutions_for(&probe, 1000);
+    let (once, twice) = (format!("{m}"), format!("{}", 2.0 * m));
+    let (whole, first, second) = (dir.path().join("whole.json"), dir.path().join("a.json"), dir.path().join("b.json"));
+    let w = ok_json(&strs(&args(&small_mill(&twice), &["--checkpoint", whole.to_str().unwrap()])));
+    let a = ok_json(&strs(&args(&small_mill(&once), &["--checkpoint", first.to_str().unwrap()])));
+    let b = ok_json(&strs(&args(
+        &small_mill(&once),
+        &["--resume", first.to_str().unwrap(), "--checkpoint", second.to_str().unwrap(), "--threads", "2"],
+    )));
+    assert_eq!(w["steps"], b["steps"]);
+    assert_eq!(w["steps"].as_u64().unwrap(), a["steps"].as_u64().unwrap() + 1000);
+    assert_eq!(b["resumed_at_s"], a["simulated_s"]);
+    assert_eq!(w["simulated_s"], b["simulated_s"]);
+    let (ww, wb) = (world(&whole), world(&second));
+    assert_eq!(ww["pos"], wb["pos"], "bit-identical positions");
+    assert_eq!(ww["vel"], wb["vel"]);
+    assert_eq!(ww["omega"], wb["omega"]);
+    // Another mill, or a scene's checkpoint, is refused with a message.
+    let mut faster = small_mill(&once);
+    faster.extend(["--speed-fraction", "0.75", "--resume", first.to_str().unwrap()].map(String::from));
+    let err = fails(&strs(&faster));
+    assert!(err.contains("another mill") && err.contains("speed"), "{err}");
+    let scene = dir.path().join("scene.json");
+    std::fs::write(&scene, serde_json::to_string(&ww).unwrap()).unwrap();
+    let err = fails(&strs(&args(&small_mill(&once), &["--resume", scene.to_str().unwrap()])));
+    assert!(err.contains("not a mill checkpoint"), "{err}");
+}
+
+#[test]
+fn dem_run_of_a_mill_config_checkpoints_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = "version = 1\n[mill]\ndiameter_m = 0.15\nlength_m = 0.1\nball_filling = 0.2\nball_mm = 20\n\
+        liner = \"trapezoid\"\nlifters = 6\nlifter_height_mm = 8\nlifter_top_width_mm = 8\n\
+        lifter_face_angle_deg = 60\nsettle_s = 0.05\nwarmup_revolutions = 0.02\nmeasure_revolutions = 0.01\n";
+    let cfg = dir.path().join("mill.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let ck = dir.path().join("mill.json");
+    let c = cfg.to_str().unwrap();
+    let a = ok_json(&["dem", "run", c, "--checkpoint", ck.to_str().unwrap()]);
+    assert_eq!(a["n_balls"], 51);
+    assert_eq!(a["mill"]["liner"], "trapezoid");
+    let b = ok_json(&["dem", "run", c, "--resume", ck.to_str().unwrap()]);
+    assert_eq!(b["resumed_at_s"], a["simulated_s"]);
+    assert!(b["simulated_s"].as_f64().unwrap() > a["simulated_s"].as_f64().unwrap());
+    // The same checkpoint with another [mill] is refused.
+    let other = dir.path().join("other.toml");
+    std::fs::write(&other, text.replace("ball_filling = 0.2", "ball_filling = 0.25")).unwrap();
+    let err = fails(&["dem", "run", other.to_str().unwrap(), "--resume", ck.to_str().unwrap()]);
+    assert!(err.contains("another mill") && err.contains("ball charge"), "{err}");
+}
+
+#[test]
+fn dem_mill_with_a_ball_mix() {
+    let mut mix = small_mill("0.01");
+    let k = mix.iter().position(|a| a == "20").unwrap();
+    mix[k] = "25,15".into();
+    let v = ok_json(&strs(&args(&mix, &["--ball-mass-fractions", "0.6,0.4"])));
+    let sizes = v["ball_sizes"].as_array().unwrap();
+    assert_eq!(sizes.len(), 2);
+    assert_eq!(sizes[0]["diameter_mm"], 25.0);
+    let n: u64 = sizes.iter().map(|s| s["count"].as_u64().unwrap()).sum();
+    assert_eq!(v["n_balls"].as_u64().unwrap(), n);
+    // Each size's mass within one ball of its fraction.
+    let charge = 0.2 * 0.6 * std::f64::consts::PI * 0.075f64.powi(2) * 0.1;
+    for s in sizes {
+        let v_ball = std::f64::consts::PI / 6.0 * (s["diameter_mm"].as_f64().unwrap() * 1e-3).powi(3);
+        let want = s["mass_fraction"].as_f64().unwrap() * charge / v_ball;
+        assert!((s["count"].as_f64().unwrap() - want).abs() <= 0.5, "{s}");
+    }
+    assert_eq!(v["mill"]["ball_mm"], serde_json::json!([25.0, 15.0]));
+    let e = fails(&strs(&args(&mix, &["--ball-mass-fractions", "0.5,0.4"])));
+    assert!(e.contains("sum to 0.9"), "{e}");
+    assert!(fails(&strs(&mix)).contains("--ball-mass-fractions"));
+    assert!(fails(&strs(&args(&mix, &["--ball-mass-fractions", "1"]))).contains("1 values for 2"));
+    // One size with a fraction of 1 is today's one-size mill.
+    let one = ok_json(&strs(&small_mill("0.01")));
+    let one_listed = ok_json(&strs(&args(&small_mill("0.01"), &["--ball-mass-fractions", "1"])));
+    assert_eq!(one["power_torque_w"], one_listed["power_torque_w"]);
+    assert_eq!(one["ball_sizes"][0]["count"], 51);
+}
+
+#[test]
+fn lifter_options_are_checked() {
+    let base = ["dem", "mill", "--measure-revs", "0.01", "--quiet"];
+    fn with<'a>(base: &[&'a str], more: &[&'a str]) -> Vec<&'a str> {
+        base.iter().chain(more).copied().collect()
+    }
+    assert!(fails(&with(&base, &["--lifters", "trapezoid"])).contains("--lifter-face-angle-deg"));
+    assert!(fails(&with(&base, &["--lifter-face-angle-deg", "60"])).contains("--lifters trapezoid"));
+    assert!(fails(&with(&base, &["--lifters", "trapezoid", "--lifter-face-angle-deg", "120"])).contains("(0, 90]"));
+    assert!(fails(&with(&base, &["--lifters", "smooth", "--lifter-count", "4"])).contains("no bars"));
+    assert!(fails(&with(&base, &["--lifter-count", "0"])).contains("at least 1"));
+}
+
+const TINY_ORE_MILL: &str = "version = 1
+[mill]
+diameter_m = 0.1
+length_m = 0.03
+speed_fraction = 0.75
+ball_filling = 0.35
+ball_mm = 10.0
+liner = \"smooth\"
+[ore]
+material = \"copper_ore\"
+king_alpha = 0.8
+fracture_energy_scale = 0.001
+feed_sizes_mm = [4.0]
+feed_mass_fractions = [1.0]
+powder_filling = 0.5
+cutoff_mm = 1.5
+grind_s = 0.04
+sample_every_s = 0.02
+";
+
+#[test]
+fn dem_run_grinds_an_ore_charge_and_compares_with_the_population_balance() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let cfg = dir.join("ore.toml");
+    std::fs::write(&cfg, TINY_ORE_MILL).unwrap();
+    let out = dir.join("out");
+    let s = ok_json(&[
+        "dem",
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--vtk-every-s",
+        "1",
+    ]);
+    assert!(s["n_feed_particles"].as_u64().unwrap() > 10);
+    let dem = s["dem_passing_final"].as_array().unwrap();
+    let pbm = s["pbm_passing_final"].as_array().unwrap();
+    assert_eq!(dem.len(), s["sieves_mm"].as_array().unwrap().len());
+    assert_eq!(pbm.len(), dem.len());
+    assert!(pbm.iter().all(|v| (0.0..=1.0).contains(&v.as_f64().unwrap())));
+    // The feed and two samples in both products; snapshots colour by size and damage.
+    for f in ["product.csv", "pbm-product.csv"] {
+        let text = std::fs::read_to_string(out.join(f)).unwrap();
+        assert_eq!(text.lines().count(), 4, "{f}: {text}");
+        assert!(text.starts_with("time_s,passing_"), "{f}");
+    }
+    assert!(std::fs::read_to_string(out.join("breakage.csv")).unwrap().starts_with("time_s,particle_id,"));
+    let vtu = std::fs::read_to_string(out.join("vtk/particles_00002.vtu")).unwrap();
+    assert!(vtu.contains("Name=\"diameter_mm\"") && vtu.contains("Name=\"damage\""));
+    // An [ore] without a [mill], and an unknown key, are refused with their key named.
+    std::fs::write(&cfg, TINY_ORE_MILL.replace("[mill]", "[run]\nduration_s = 1\n[other]")).unwrap();
+    let e = fails(&["dem", "run", cfg.to_str().unwrap()]);
+    assert!(e.contains("other") || e.contains("ore"), "{e}");
+    std::fs::write(&cfg, TINY_ORE_MILL.replace("grind_s", "grind_time_s")).unwrap();
+    let e = fails(&["dem", "run", cfg.to_str().unwrap()]);
+    assert!(e.contains("grind_time_s"), "{e}");
+}

@@ -1,0 +1,1020 @@
+//! Triangle-mesh walls from STL files (MODELS.md M-38: "arbitrary shells come as triangle
+//! meshes"), fixed, translating, or rotating with the drum like the analytic walls of
+//! [`crate::walls`].
+//!
+//! # Mesh, units and frames
+//!
+//! A [`TriMesh`] is parsed from the bytes of an ASCII or binary STL file by `stl_io` (reading the
+//! file is the caller's business) and multiplied by a scale factor: `1.0` for an STL in metres
+//! (the LIGGGHTS reference drums in `shared/benchmarks/liggghts/meshes` are in metres: their
+//! `in.common` reads them with `fix mesh/surface` without a `scale`), `1e-3` for one in mm.
+//! Vertices are identified by their exact coordinates (as `stl_io` indexes them), triangles of
+//! zero area are dropped. Triangles are two-sided: a sphere is pushed away from the side its
+//! centre is on, whatever the winding (as in LIGGGHTS).
+//!
+//! The mesh lives in its own frame. A [`MeshWall`] places it in the lab:
+//! * [`MeshMotion::Rotating`]: the mesh frame is the drum frame of [`crate::walls`], turned by the
+//!   angle `theta` of [`crate::world::DrumState`] about +y through the origin and turning at its
+//!   `omega`; at `theta = 0` the mesh frame is the lab frame (the frame `make_drum_stl.py` writes
+//!   its drums in). A particle is queried by rotating its centre into the mesh frame
+//!   ([`DrumPose::to_drum`]), and the contacts are rotated back; the wall moves at
+//!   `(0, omega, 0) x contact_point`. The world has one drum angle: rotating meshes turn with
+//!   [`crate::world::World::drum`] (at rest at `theta = 0` when there is none). A drum whose
+//!   analytic walls are switched off ([`crate::walls::Drum::without_walls`]) carries an STL drum
+//!   alone.
+//! * [`MeshMotion::Translating`]: at world time `t` the mesh is displaced by
+//!   `offset + velocity t` (a fixed mesh has both zero); the wall moves at `velocity`.
+//!
+//! # Contact rule
+//!
+//! For a sphere of centre `p` and radius `r`, every triangle closer than `r` gives a candidate:
+//! its closest point `q` to `p` (on the face, an edge or a vertex), the distance `d = |p - q|`,
+//! overlap `r - d` and normal `(p - q) / d` (the face normal, towards `p`, for a face point). On a
+//! mesh several candidates can be the same physical contact, so the candidates are reduced in
+//! three steps:
+//!
+//! 1. **Local minima only.** A candidate on an edge or vertex whose point `q` also lies on another
+//!    candidate triangle, which has a strictly closer point, is dropped: `q` is then not a local
+//!    minimum of the distance over the surface, only the boundary of a triangle that the
+//!    neighbour's contact already covers. This removes the spurious edge/vertex contacts next to
+//!    a face contact on flat and convex regions.
+//! 2. **Coincident points.** Candidates whose points coincide (within `1e-9` of the mesh's
+//!    diagonal) are one contact: the shared edge or vertex of a convex edge or corner, or the seam
+//!    between coplanar triangles, is counted once (by a face point if one of them is, else by the
+//!    triangle of lowest index).
+//! 3. **Smooth patches.** Triangles joined by an edge whose normals differ by less than the
+//!    curvature angle ([`DEFAULT_CURVATURE_DEG`] = 5 degrees, LIGGGHTS' `curvature` in the
+//!    reference's `in.common`) form one patch: a flat or gently curved wall, like the facets of a
+//!    polygonal shell. Of the contacts on one patch whose normals are within the curvature angle
+//!    of each other, only the deepest is kept: a ball in the concave seam between two facets of
+//!    the shell touches both facets, but feels the shell once, as it does the analytic cylinder
+//!    (the overlap is continuous across the seam; the normal turns by the seam's angle when the
+//!    deepest contact passes to the next facet). LIGGGHTS does much the same: its
+//!    `FixContactHistoryMesh::coplanarContactAlready` skips a triangle whose coplanar neighbour
+//!    (normals within the curvature angle) was already handled in the step, the first one rather
+//!    than the deepest.
+//!
+//! So a sphere resting on a plane made of many triangles has exactly one contact, with the
+//! distance and normal of the plane, wherever it sits (face, edge or vertex), and one rolling
+//! across the edge between coplanar triangles feels no bump. A sphere in a corner between two
+//! patches (lifter side and shell, shell and end plate) gets one contact from each, as from the
+//! analytic walls. Beyond the curvature angle a concave edge is a genuine corner, a convex one a
+//! rounded edge (the normal along the edge-to-centre line).
+//!
+//! # Wall ids and the tangential history
+//!
+//! A contact's wall id keys its tangential history in [`crate::world::World`]. The mesh's ids
+//! occupy a block of [`TriMesh::id_span`] ids from the base the world gives it
+//! ([`MESH_WALL_ID_BASE`] = 3000 for the first mesh, the next mesh's block follows, see
+//! [`mesh_wall_ids`]): the deepest contact with a patch has the id `base + patch`, so the history
+//! is kept while a ball rolls or slides from triangle to triangle of a flat or gently curved wall
+//! (the whole shell of the reference drum is one patch, like the analytic shell's one id).
+//! LIGGGHTS (`src/fix_contact_history_mesh_I.h` of LIGGGHTS-PUBLIC 3.x) does the same for
+//! coplanar neighbours, i.e. triangles sharing a node whose normals are within its curvature
+//! angle: `checkCoplanarContactHistory` copies the history of a coplanar neighbour into a new
+//! triangle contact, so its history is not lost from triangle to triangle of a flat wall either.
+//! Limits: the history is lost, and the collision event
+//! split in two, when a contact moves across a sharp edge from one patch to another (e.g. over the
+//! corner from a lifter's top face to its side, where the analytic lifter keeps one id for the
+//! whole bar): LIGGGHTS, which only copies between coplanar neighbours, loses it there too. A
+//! second contact with the same patch (only possible where a patch curves more tightly than the
+//! ball, e.g. a finely tessellated fillet smaller than the ball) gets the id
+//! `base + patches + triangle`, so it too loses its history when it moves to the next triangle.
+//!
+//! # In the world
+//!
+//! [`crate::world::World::meshes`] holds the mesh walls; their contacts join the drum's and the
+//! planes' in the force loop and in every wall query (energy accounting, breakage), with the
+//! wall's velocity at the contact point. The contacts of a rotating mesh are drum contacts: their
+//! torque about the axis (and the rolling reaction, for LIGGGHTS' rolling model) adds to the drum
+//! torque, hence to the mill power, exactly as the analytic drum's, and they count in the shell
+//! histogram (toe and shoulder) unless their normal is within 60 degrees of the axis (end plates).
+//! A ball-wall collision event names the wall id in `j` ([`mesh_wall_ids`] tells which mesh).
+//!
+//! # Speed
+//!
+//! A uniform grid over the triangles' bounding boxes in the mesh frame is built once; a rotating
+//! mesh is never rebuilt, the particles are brought into its frame. Each cell lists the triangles
+//! within a reach of it, so a sphere no larger than the reach is looked up in the one cell of its
+//! centre (a larger one visits the cells around, each triangle tested once, in the first visited
+//! cell that lists it, without a visited list). Defaults: cells of `(V_box / triangles)^(1/3)`,
+//! reach half a cell; [`TriMesh::with_grid`] sets both (for a mill, the reach is the ball
+//! radius).
+
+use std::io::{Read, Seek};
+use std::ops::Range;
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DemError, Result};
+use crate::walls::{DrumPose, WallContact, WallContacts};
+
+/// Wall id of the first id block of the meshes of a [`crate::world::World`] (drum walls are
+/// below 1000, planes `1000 + k`).
+pub const MESH_WALL_ID_BASE: u32 = 3000;
+
+/// Default curvature angle (degrees): neighbouring triangles whose normals differ by less are one
+/// smooth patch (LIGGGHTS' `curvature 5` of the reference runs).
+pub const DEFAULT_CURVATURE_DEG: f64 = 5.0;
+
+/// Most candidate triangles examined per query (the deepest are kept beyond).
+const MAX_HITS: usize = 16;
+
+/// Most grid cells (the cell size grows to stay below).
+const MAX_CELLS: usize = 1 << 22;
+
+/// Most grid entries (triangle references) of a mesh.
+const MAX_ENTRIES: usize = 1 << 26;
+
+/// No neighbour across an edge (a free or non-manifold edge).
+const NO_NEIGHBOUR: u32 = u32::MAX;
+
+/// Where on its triangle a contact point lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Feature {
+    /// Inside the face.
+    Face,
+    /// On edge `k` (0: vertices 0-1, 1: vertices 1-2, 2: vertices 2-0).
+    Edge(u8),
+    /// On vertex `k`.
+    Vertex(u8),
+}
+
+/// One contact of a sphere with a mesh, in the mesh frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshContact {
+    /// Index of the triangle (in [`TriMesh::triangles`]).
+    pub triangle: u32,
+    /// Id within the mesh's id block: the patch (`< patches`) or `patches + triangle` (see the
+    /// module docs).
+    pub local_id: u32,
+    /// Overlap (m), > 0.
+    pub overlap_m: f64,
+    /// Unit normal from the wall into the particle.
+    pub normal: DVec3,
+    /// Contact point on the triangle (m); the centre is `point + (radius - overlap_m) normal`.
+    pub point: DVec3,
+    /// Where the point lies on its triangle.
+    pub feature: Feature,
+}
+
+/// Precomputed geometry of one triangle.
+#[derive(Debug, Clone, Copy)]
+struct TriGeom {
+    a: DVec3,
+    b: DVec3,
+    c: DVec3,
+    ab: DVec3,
+    ac: DVec3,
+    /// Unit normal by the winding (right hand).
+    normal: DVec3,
+}
+
+/// What a query checks first: the triangle's bounding box (padded by the length tolerance) and
+/// the first cell its grid entries start from.
+#[derive(Debug, Clone, Copy)]
+struct TriBox {
+    lo: DVec3,
+    hi: DVec3,
+    cell_lo: [u32; 3],
+}
+
+impl TriGeom {
+    /// Closest point of the triangle to `p`, and the feature it lies on (Ericson's Voronoi-region
+    /// walk, Real-Time Collision Detection 5.1.5).
+    #[inline]
+    fn closest_point(&self, p: DVec3) -> (DVec3, Feature) {
+        let (ab, ac) = (self.ab, self.ac);
+        let ap = p - self.a;
+        let d1 = ab.dot(ap);
+        let d2 = ac.dot(ap);
+        if d1 <= 0.0 && d2 <= 0.0 {
+            return (self.a, Feature::Vertex(0));
+        }
+        let bp = p - self.b;
+        let d3 = ab.dot(bp);
+        let d4 = ac.dot(bp);
+        if d3 >= 0.0 && d4 <= d3 {
+            return (self.b, Feature::Vertex(1));
+        }
+        let vc = d1 * d4 - d3 * d2;
+        if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+            return (self.a + ab * (d1 / (d1 - d3)), Feature::Edge(0));
+        }
+        let cp = p - self.c;
+        let d5 = ab.dot(cp);
+        let d6 = ac.dot(cp);
+        if d6 >= 0.0 && d5 <= d6 {
+            return (self.c, Feature::Vertex(2));
+        }
+        let vb = d5 * d2 - d1 * d6;
+        if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+            return (self.a + ac * (d2 / (d2 - d6)), Feature::Edge(2));
+        }
+        let va = d3 * d6 - d5 * d4;
+        if va <= 0.0 && d4 >= d3 && d5 >= d6 {
+            let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+            return (self.b + (self.c - self.b) * w, Feature::Edge(1));
+        }
+        let denom = 1.0 / (va + vb + vc);
+        (self.a + ab * (vb * denom) + ac * (vc * denom), Feature::Face)
+    }
+}
+
+/// The uniform grid over the triangles (compressed rows: the triangles of cell `k` are
+/// `items[start[k]..start[k + 1]]`). Cell `k` lists every triangle whose bounding box meets the
+/// cell grown by `reach` on every side, so that a sphere of radius up to `reach` finds all its
+/// triangles in the cell of its centre.
+#[derive(Debug, Clone)]
+struct Grid {
+    origin: DVec3,
+    cell: f64,
+    reach: f64,
+    inv_cell: f64,
+    dims: [u32; 3],
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Grid {
+    #[inline]
+    fn index(&self, x: u32, y: u32, z: u32) -> usize {
+        (z as usize * self.dims[1] as usize + y as usize) * self.dims[0] as usize + x as usize
+    }
+
+    /// Cell coordinates of `x` along each axis, clamped into the grid.
+    #[inline]
+    fn cell_of(&self, x: DVec3) -> [u32; 3] {
+        let f = (x - self.origin) * self.inv_cell;
+        // Truncation is the floor of a non-negative number (and `as` saturates; NaN gives 0).
+        let c = |v: f64, n: u32| (v.max(0.0) as u32).min(n - 1);
+        [c(f.x, self.dims[0]), c(f.y, self.dims[1]), c(f.z, self.dims[2])]
+    }
+
+    #[inline]
+    fn upper(&self) -> DVec3 {
+        self.origin + DVec3::new(self.dims[0] as f64, self.dims[1] as f64, self.dims[2] as f64) * self.cell
+    }
+}
+
+/// A triangle mesh with its precomputed face data, patches and search grid (see the module docs).
+/// It serialises as its vertices, triangles, curvature angle and cell size, and is rebuilt
+/// (identically) when read back.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(into = "TriMeshData", try_from = "TriMeshData")]
+pub struct TriMesh {
+    vertices: Vec<DVec3>,
+    triangles: Vec<[u32; 3]>,
+    geom: Vec<TriGeom>,
+    boxes: Vec<TriBox>,
+    /// Neighbour across each edge, [`NO_NEIGHBOUR`] for a free or non-manifold edge.
+    neighbours: Vec<[u32; 3]>,
+    patch: Vec<u32>,
+    n_patches: u32,
+    curvature_deg: f64,
+    cos_curvature: f64,
+    grid: Grid,
+    /// Length tolerance (m): `1e-9` of the bounding-box diagonal.
+    eps: f64,
+    dropped_degenerate: usize,
+}
+
+/// What a [`TriMesh`] serialises as.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct TriMeshData {
+    vertices: Vec<DVec3>,
+    triangles: Vec<[u32; 3]>,
+    curvature_deg: f64,
+    cell_m: f64,
+    #[serde(default)]
+    reach_m: f64,
+}
+
+impl From<TriMesh> for TriMeshData {
+    fn from(m: TriMesh) -> Self {
+        Self {
+            cell_m: m.grid.cell,
+            reach_m: m.grid.reach,
+            vertices: m.vertices,
+            triangles: m.triangles,
+            curvature_deg: m.curvature_deg,
+        }
+    }
+}
+
+impl TryFrom<TriMeshData> for TriMesh {
+    type Error = DemError;
+    fn try_from(d: TriMeshData) -> Result<Self> {
+        TriMesh::build(d.vertices, d.triangles, d.curvature_deg, Some((d.cell_m, d.reach_m)))
+    }
+}
+
+fn mesh_error(message: String) -> DemError {
+    DemError::Mesh(message)
+}
+
+impl TriMesh {
+    /// Parses an ASCII or binary STL (`stl_io`) and multiplies the coordinates by `scale`
+    /// (1 for metres, 1e-3 for mm).
+    pub fn from_stl<R: Read + Seek>(reader: &mut R, scale: f64) -> Result<Self> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(mesh_error(format!("the STL scale must be positive, got {scale}")));
+        }
+        let stl = stl_io::read_stl(reader).map_err(|e| mesh_error(format!("reading the STL: {e}")))?;
+        let vertices =
+            stl.vertices.iter().map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale).collect::<Vec<_>>();
+        let n = vertices.len();
+        let mut triangles = Vec::with_capacity(stl.faces.len());
+        for f in &stl.faces {
+            let t = f.vertices;
+            if t.iter().any(|&i| i >= n) {
+                return Err(mesh_error("an STL face refers to a missing vertex".to_string()));
+            }
+            triangles.push([t[0] as u32, t[1] as u32, t[2] as u32]);
+        }
+        Self::new(vertices, triangles)
+    }
+
+    /// [`TriMesh::from_stl`] from the bytes of an STL file.
+    pub fn from_stl_bytes(bytes: &[u8], scale: f64) -> Result<Self> {
+        Self::from_stl(&mut std::io::Cursor::new(bytes), scale)
+    }
+
+    /// A mesh from vertices (m) and triangles (vertex indices), with the default curvature angle
+    /// and grid. Triangles of zero area are dropped ([`TriMesh::dropped_degenerate`]).
+    pub fn new(vertices: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Result<Self> {
+        Self::build(vertices, triangles, DEFAULT_CURVATURE_DEG, None)
+    }
+
+    /// A mesh from separate triangles (m), vertices with exactly equal coordinates merged (as an
+    /// STL is read).
+    pub fn from_triangles(triangles: &[[DVec3; 3]]) -> Result<Self> {
+        let mut index = std::collections::HashMap::new();
+        let mut vertices = Vec::new();
+        let mut tris = Vec::with_capacity(triangles.len());
+        for t in triangles {
+            tris.push(t.map(|v| {
+                *index.entry([v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]).or_insert_with(|| {
+                    vertices.push(v);
+                    (vertices.len() - 1) as u32
+                })
+            }));
+        }
+        Self::new(vertices, tris)
+    }
+
+    /// The same mesh with another curvature angle (degrees, in [0, 90)) for its patches.
+    pub fn with_curvature_deg(self, curvature_deg: f64) -> Result<Self> {
+        let grid = (self.grid.cell, self.grid.reach);
+        Self::build(self.vertices, self.triangles, curvature_deg, Some(grid))
+    }
+
+    /// The same mesh with another search grid: cells of `cell_m` (m), each listing the triangles
+    /// within `reach_m` (m) of it. A sphere of radius up to `reach_m` is looked up in the one cell
+    /// of its centre (set it to the largest particle radius); a larger one visits the cells around
+    /// (correct, slower). Smaller cells give fewer candidates per query and longer lists in all;
+    /// the cell grows when the grid would exceed about four million cells. Results do not depend
+    /// on the grid.
+    pub fn with_grid(self, cell_m: f64, reach_m: f64) -> Result<Self> {
+        Self::build(self.vertices, self.triangles, self.curvature_deg, Some((cell_m, reach_m)))
+    }
+
+    fn build(
+        vertices: Vec<DVec3>,
+        triangles: Vec<[u32; 3]>,
+        curvature_deg: f64,
+        grid: Option<(f64, f64)>,
+    ) -> Result<Self> {
+        if let Some((cell, reach)) = grid
+            && !(cell.is_finite() && cell > 0.0 && reach.is_finite() && reach >= 0.0)
+        {
+            return Err(mesh_error(format!(
+                "the grid needs a positive cell and a non-negative reach, got {cell} m and {reach} m"
+            )));
+        }
+        if !(curvature_deg.is_finite() && (0.0..90.0).contains(&curvature_deg)) {
+            return Err(mesh_error(format!("the curvature angle must be in [0, 90) degrees, got {curvature_deg}")));
+        }
+        if let Some(v) = vertices.iter().find(|v| !v.is_finite()) {
+            return Err(mesh_error(format!("a vertex is not finite: {v}")));
+        }
+        if triangles.iter().flatten().any(|&i| i as usize >= vertices.len()) {
+            return Err(mesh_error("a triangle refers to a missing vertex".to_string()));
+        }
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for t in &triangles {
+            for &i in t {
+                lo = lo.min(vertices[i as usize]);
+                hi = hi.max(vertices[i as usize]);
+            }
+        }
+        let diag = (hi - lo).length();
+        if triangles.is_empty() || diag.is_nan() || diag <= 0.0 {
+            return Err(mesh_error("the mesh has no triangle of non-zero size".to_string()));
+        }
+        let eps = 1e-9 * diag;
+        // Drop zero-area triangles (relative to the mesh size).
+        let n_in = triangles.len();
+        let triangles: Vec<[u32; 3]> = triangles
+            .into_iter()
+            .filter(|t| {
+                let [a, b, c] = t.map(|i| vertices[i as usize]);
+                (b - a).cross(c - a).length() > 1e-12 * diag * diag
+            })
+            .collect();
+        let dropped_degenerate = n_in - triangles.len();
+        if triangles.is_empty() {
+            return Err(mesh_error("every triangle of the mesh has zero area".to_string()));
+        }
+        let geom: Vec<TriGeom> = triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| vertices[i as usize]);
+                let (ab, ac) = (b - a, c - a);
+                TriGeom { a, b, c, ab, ac, normal: ab.cross(ac).normalize() }
+            })
+            .collect();
+
+        // Edge neighbours and patches (union-find over edges within the curvature angle).
+        let cos_curvature = curvature_deg.to_radians().cos();
+        let mut edges: Vec<((u32, u32), u32, u8)> = Vec::with_capacity(3 * triangles.len());
+        for (k, t) in triangles.iter().enumerate() {
+            for e in 0..3 {
+                let (i, j) = (t[e], t[(e + 1) % 3]);
+                edges.push(((i.min(j), i.max(j)), k as u32, e as u8));
+            }
+        }
+        edges.sort_unstable();
+        let mut neighbours = vec![[NO_NEIGHBOUR; 3]; triangles.len()];
+        let mut parent: Vec<u32> = (0..triangles.len() as u32).collect();
+        fn root(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                parent[i as usize] = parent[parent[i as usize] as usize];
+                i = parent[i as usize];
+            }
+            i
+        }
+        let mut s = 0;
+        while s < edges.len() {
+            let mut e = s + 1;
+            while e < edges.len() && edges[e].0 == edges[s].0 {
+                e += 1;
+            }
+            let run = &edges[s..e];
+            if run.len() == 2 {
+                let ((_, ta, ea), (_, tb, eb)) = ((run[0].0, run[0].1, run[0].2), (run[1].0, run[1].1, run[1].2));
+                neighbours[ta as usize][ea as usize] = tb;
+                neighbours[tb as usize][eb as usize] = ta;
+            }
+            for x in 0..run.len() {
+                for y in x + 1..run.len() {
+                    let (ta, tb) = (run[x].1, run[y].1);
+                    if geom[ta as usize].normal.dot(geom[tb as usize].normal).abs() >= cos_curvature {
+                        let (ra, rb) = (root(&mut parent, ta), root(&mut parent, tb));
+                        if ra != rb {
+                            parent[ra.max(rb) as usize] = ra.min(rb);
+                        }
+                    }
+                }
+            }
+            s = e;
+        }
+        let mut patch = vec![u32::MAX; triangles.len()];
+        let mut n_patches = 0u32;
+        let mut root_patch = vec![u32::MAX; triangles.len()];
+        for (k, pk) in patch.iter_mut().enumerate() {
+            let r = root(&mut parent, k as u32) as usize;
+            if root_patch[r] == u32::MAX {
+                root_patch[r] = n_patches;
+                n_patches += 1;
+            }
+            *pk = root_patch[r];
+        }
+
+        // The grid.
+        let origin = lo - DVec3::splat(2.0 * eps);
+        let extent = (hi - lo) + DVec3::splat(4.0 * eps);
+        let (mut cell, reach) = grid.unwrap_or_else(|| {
+            let e = extent.max(DVec3::splat(0.01 * diag));
+            let cell = (e.x * e.y * e.z / triangles.len() as f64).cbrt();
+            (cell, 0.5 * cell)
+        });
+        let dims_for = |cell: f64| {
+            let d = |x: f64| ((x / cell).ceil() as u64).clamp(1, 1 << 20) as u32;
+            [d(extent.x), d(extent.y), d(extent.z)]
+        };
+        let mut dims = dims_for(cell);
+        while dims.iter().map(|&d| d as usize).product::<usize>() > MAX_CELLS {
+            cell *= 1.25;
+            dims = dims_for(cell);
+        }
+        let mut grid = Grid { origin, cell, reach, inv_cell: 1.0 / cell, dims, start: Vec::new(), items: Vec::new() };
+        let n_cells = dims.iter().map(|&d| d as usize).product::<usize>();
+        // Each triangle goes into the cells its box meets once grown by the reach.
+        let mut boxes = Vec::with_capacity(geom.len());
+        let mut ranges = Vec::with_capacity(geom.len());
+        let mut entries = 0usize;
+        for g in &geom {
+            let (lo, hi) = (g.a.min(g.b).min(g.c) - DVec3::splat(eps), g.a.max(g.b).max(g.c) + DVec3::splat(eps));
+            let (cl, ch) = (grid.cell_of(lo - DVec3::splat(reach)), grid.cell_of(hi + DVec3::splat(reach)));
+            entries += (0..3).map(|k| (ch[k] - cl[k] + 1) as usize).product::<usize>();
+            boxes.push(TriBox { lo, hi, cell_lo: cl });
+            ranges.push((cl, ch));
+        }
+        if entries > MAX_ENTRIES {
+            return Err(mesh_error(format!(
+                "a grid of {cell} m cells reaching {reach} m needs {entries} entries: use larger cells or a shorter reach"
+            )));
+        }
+        let mut count = vec![0u32; n_cells + 1];
+        for (cl, ch) in &ranges {
+            for z in cl[2]..=ch[2] {
+                for y in cl[1]..=ch[1] {
+                    for x in cl[0]..=ch[0] {
+                        count[grid.index(x, y, z) + 1] += 1;
+                    }
+                }
+            }
+        }
+        for k in 0..n_cells {
+            count[k + 1] += count[k];
+        }
+        let mut fill = count.clone();
+        let mut items = vec![0u32; count[n_cells] as usize];
+        for (t, (cl, ch)) in ranges.iter().enumerate() {
+            for z in cl[2]..=ch[2] {
+                for y in cl[1]..=ch[1] {
+                    for x in cl[0]..=ch[0] {
+                        let k = grid.index(x, y, z);
+                        items[fill[k] as usize] = t as u32;
+                        fill[k] += 1;
+                    }
+                }
+            }
+        }
+        grid.start = count;
+        grid.items = items;
+        Ok(Self {
+            vertices,
+            triangles,
+            geom,
+            boxes,
+            neighbours,
+            patch,
+            n_patches,
+            curvature_deg,
+            cos_curvature,
+            grid,
+            eps,
+            dropped_degenerate,
+        })
+    }
+
+    /// The vertices (m, mesh frame).
+    pub fn vertices(&self) -> &[DVec3] {
+        &self.vertices
+    }
+
+    /// The triangles (vertex indices), zero-area ones dropped.
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.triangles
+    }
+
+    /// Number of triangles.
+    pub fn len(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Whether the mesh has no triangle (never true for a built mesh).
+    pub fn is_empty(&self) -> bool {
+        self.triangles.is_empty()
+    }
+
+    /// How many zero-area triangles were dropped when the mesh was built.
+    pub fn dropped_degenerate(&self) -> usize {
+        self.dropped_degenerate
+    }
+
+    /// Unit normal of triangle `t` by its winding (right hand).
+    pub fn normal(&self, t: usize) -> DVec3 {
+        self.geom[t].normal
+    }
+
+    /// The triangles across the three edges of triangle `t` (edge `k` from vertex `k` to vertex
+    /// `k + 1`), `None` for a free edge or one shared by more than two triangles.
+    pub fn neighbours(&self, t: usize) -> [Option<u32>; 3] {
+        self.neighbours[t].map(|n| (n != NO_NEIGHBOUR).then_some(n))
+    }
+
+    /// The patch of triangle `t` (see the module docs).
+    pub fn patch(&self, t: usize) -> u32 {
+        self.patch[t]
+    }
+
+    /// Number of patches.
+    pub fn patches(&self) -> u32 {
+        self.n_patches
+    }
+
+    /// Number of wall ids the mesh needs: one per patch and one per triangle.
+    pub fn id_span(&self) -> u32 {
+        self.n_patches + self.triangles.len() as u32
+    }
+
+    /// Curvature angle of the patches (degrees).
+    pub fn curvature_deg(&self) -> f64 {
+        self.curvature_deg
+    }
+
+    /// Edge of the grid cells (m).
+    pub fn cell_size(&self) -> f64 {
+        self.grid.cell
+    }
+
+    /// Reach of the grid cells (m): the largest sphere radius looked up in one cell.
+    pub fn reach(&self) -> f64 {
+        self.grid.reach
+    }
+
+    /// Bounding box of the vertices (m, mesh frame): (lower corner, upper corner).
+    pub fn bounds(&self) -> (DVec3, DVec3) {
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for t in &self.triangles {
+            for &i in t {
+                lo = lo.min(self.vertices[i as usize]);
+                hi = hi.max(self.vertices[i as usize]);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// The contacts of a sphere of centre `p` (m, mesh frame) and radius `radius` with the mesh,
+    /// after the reduction of the module docs, deepest first, handed to `emit` (mesh frame).
+    pub fn query(&self, p: DVec3, radius: f64, mut emit: impl FnMut(&MeshContact)) {
+        let g = &self.grid;
+        let (plo, phi) = (p - DVec3::splat(radius), p + DVec3::splat(radius));
+        let up = g.upper();
+        if phi.x < g.origin.x
+            || phi.y < g.origin.y
+            || phi.z < g.origin.z
+            || plo.x > up.x
+            || plo.y > up.y
+            || plo.z > up.z
+            || !p.is_finite()
+        {
+            return;
+        }
+        // One cell when the radius is within the grid's reach, else the cells around.
+        let shrink = radius - g.reach;
+        let (clo, chi) = if shrink > 0.0 {
+            (g.cell_of(p - DVec3::splat(shrink)), g.cell_of(p + DVec3::splat(shrink)))
+        } else {
+            let c = g.cell_of(p);
+            (c, c)
+        };
+        let single = clo == chi;
+        let r2 = radius * radius;
+        // The first candidate apart: most queries have none or one, and filling the array costs
+        // as much as the rest of the query.
+        let mut first = Hit::EMPTY;
+        let mut more: Option<[Hit; MAX_HITS]> = None;
+        let mut n = 0usize;
+        for z in clo[2]..=chi[2] {
+            for y in clo[1]..=chi[1] {
+                let row = g.index(0, y, z);
+                for x in clo[0]..=chi[0] {
+                    let k = row + x as usize;
+                    for &t in &g.items[g.start[k] as usize..g.start[k + 1] as usize] {
+                        let bx = &self.boxes[t as usize];
+                        // Test each triangle once: in the first visited cell that lists it.
+                        if !single
+                            && (x != clo[0].max(bx.cell_lo[0])
+                                || y != clo[1].max(bx.cell_lo[1])
+                                || z != clo[2].max(bx.cell_lo[2]))
+                        {
+                            continue;
+                        }
+                        if phi.x < bx.lo.x
+                            || phi.y < bx.lo.y
+                            || phi.z < bx.lo.z
+                            || plo.x > bx.hi.x
+                            || plo.y > bx.hi.y
+                            || plo.z > bx.hi.z
+                        {
+                            continue;
+                        }
+                        let tg = &self.geom[t as usize];
+                        let h = (p - tg.a).dot(tg.normal);
+                        if h.abs() >= radius {
+                            continue;
+                        }
+                        let (q, feature) = tg.closest_point(p);
+                        let (dist, normal, q) = if feature == Feature::Face {
+                            let side = if h < 0.0 { -tg.normal } else { tg.normal };
+                            (h.abs(), side, p - side * h.abs())
+                        } else {
+                            let d = p - q;
+                            let d2 = d.length_squared();
+                            if d2 >= r2 {
+                                continue;
+                            }
+                            let dist = d2.sqrt();
+                            let side = if h < 0.0 { -tg.normal } else { tg.normal };
+                            (dist, if dist > self.eps { d / dist } else { side }, q)
+                        };
+                        let hit = Hit { tri: t, q, dist, normal, feature, keep: true };
+                        if n == 0 {
+                            first = hit;
+                            n = 1;
+                            continue;
+                        }
+                        let hits = more.get_or_insert_with(|| {
+                            let mut a = [Hit::EMPTY; MAX_HITS];
+                            a[0] = first;
+                            a
+                        });
+                        if n < MAX_HITS {
+                            hits[n] = hit;
+                            n += 1;
+                        } else if let Some(w) = (0..n).max_by(|&a, &b| hits[a].dist.total_cmp(&hits[b].dist))
+                            && hits[w].dist > dist
+                        {
+                            hits[w] = hit;
+                        }
+                    }
+                }
+            }
+        }
+        match (n, more.as_mut()) {
+            (0, _) => {}
+            (1, _) => emit(&first.contact(radius, self.patch[first.tri as usize])),
+            (_, Some(hits)) => self.reduce(&mut hits[..n], radius, emit),
+            (_, None) => unreachable!("two or more candidates are in the array"),
+        }
+    }
+
+    /// Steps 1-3 of the contact rule on two or more candidates.
+    fn reduce(&self, hits: &mut [Hit], radius: f64, mut emit: impl FnMut(&MeshContact)) {
+        let eps = self.eps;
+        // Independent of the grid: face points first, then by triangle index.
+        hits.sort_unstable_by_key(|h| (h.feature != Feature::Face, h.tri));
+        // 1. Edge and vertex points that lie on another candidate with a closer point.
+        for i in 0..hits.len() {
+            if hits[i].feature == Feature::Face {
+                continue;
+            }
+            let (qi, di) = (hits[i].q, hits[i].dist);
+            let covered = hits.iter().enumerate().any(|(j, o)| {
+                j != i && o.dist < di - eps && {
+                    let (cp, _) = self.geom[o.tri as usize].closest_point(qi);
+                    cp.distance_squared(qi) <= eps * eps
+                }
+            });
+            if covered {
+                hits[i].keep = false;
+            }
+        }
+        // 2. Coincident points: keep the first (a face point if there is one).
+        for i in 1..hits.len() {
+            if hits[i].keep && hits[..i].iter().any(|o| o.keep && o.q.distance_squared(hits[i].q) <= eps * eps) {
+                hits[i].keep = false;
+            }
+        }
+        // 3. Deepest first; one contact per patch and direction.
+        hits.sort_unstable_by(|a, b| a.dist.total_cmp(&b.dist).then(a.tri.cmp(&b.tri)));
+        for i in 0..hits.len() {
+            if !hits[i].keep {
+                continue;
+            }
+            let (pi, ni) = (self.patch[hits[i].tri as usize], hits[i].normal);
+            let mut first_of_patch = true;
+            for o in hits[..i].iter().filter(|o| o.keep && self.patch[o.tri as usize] == pi) {
+                first_of_patch = false;
+                if o.normal.dot(ni) >= self.cos_curvature {
+                    hits[i].keep = false;
+                    break;
+                }
+            }
+            if hits[i].keep {
+                let h = &hits[i];
+                let local = if first_of_patch { pi } else { self.n_patches + h.tri };
+                emit(&h.contact(radius, local));
+            }
+        }
+    }
+}
+
+/// One candidate of a query.
+#[derive(Debug, Clone, Copy)]
+struct Hit {
+    tri: u32,
+    q: DVec3,
+    dist: f64,
+    normal: DVec3,
+    feature: Feature,
+    keep: bool,
+}
+
+impl Hit {
+    const EMPTY: Hit =
+        Hit { tri: 0, q: DVec3::ZERO, dist: 0.0, normal: DVec3::ZERO, feature: Feature::Face, keep: false };
+
+    #[inline]
+    fn contact(&self, radius: f64, local_id: u32) -> MeshContact {
+        MeshContact {
+            triangle: self.tri,
+            local_id,
+            overlap_m: radius - self.dist,
+            normal: self.normal,
+            point: self.q,
+            feature: self.feature,
+        }
+    }
+}
+
+/// How a mesh wall moves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum MeshMotion {
+    /// Turns with the world's drum (its `theta` and `omega` about +y through the origin); the mesh
+    /// frame is the drum frame. At rest at `theta = 0` when the world has no drum.
+    Rotating,
+    /// Translates: at world time `t` the mesh is displaced by `offset_m + velocity_m_s t`.
+    Translating {
+        /// Velocity (m/s).
+        velocity_m_s: DVec3,
+        /// Displacement at `t = 0` (m).
+        offset_m: DVec3,
+    },
+}
+
+/// A triangle mesh placed in the world, with its motion.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MeshWall {
+    /// The mesh (its own frame).
+    pub mesh: TriMesh,
+    /// How it moves.
+    pub motion: MeshMotion,
+}
+
+impl MeshWall {
+    /// A mesh turning with the world's drum (an STL drum).
+    pub fn rotating(mesh: TriMesh) -> Self {
+        Self { mesh, motion: MeshMotion::Rotating }
+    }
+
+    /// A fixed mesh, at its own coordinates.
+    pub fn fixed(mesh: TriMesh) -> Self {
+        Self::translating(mesh, DVec3::ZERO, 0.0)
+    }
+
+    /// A mesh at its own coordinates at world time `now_s`, translating at `velocity_m_s` (m/s).
+    pub fn translating(mesh: TriMesh, velocity_m_s: DVec3, now_s: f64) -> Self {
+        Self { mesh, motion: MeshMotion::Translating { velocity_m_s, offset_m: -velocity_m_s * now_s } }
+    }
+
+    /// Displacement of a translating mesh at world time `time_s` (zero for a rotating one).
+    pub fn displacement(&self, time_s: f64) -> DVec3 {
+        match self.motion {
+            MeshMotion::Rotating => DVec3::ZERO,
+            MeshMotion::Translating { velocity_m_s, offset_m } => offset_m + velocity_m_s * time_s,
+        }
+    }
+
+    /// Appends the contacts of a sphere (centre `p_lab`, lab frame) with the mesh to `out` (not
+    /// cleared), lab frame, with the wall velocity at the contact point and the ids
+    /// `id_base + local id`. `drum` is the drum's pose (a rotating mesh takes it; `None`: at rest
+    /// at `theta = 0`), `time_s` the world time (a translating mesh's position).
+    pub fn add_contacts(
+        &self,
+        p_lab: DVec3,
+        radius: f64,
+        drum: Option<&DrumPose>,
+        time_s: f64,
+        id_base: u32,
+        out: &mut WallContacts,
+    ) {
+        match self.motion {
+            MeshMotion::Rotating => match drum {
+                Some(pose) => self.mesh.query(pose.to_drum(p_lab), radius, |c| {
+                    let contact_point = pose.to_lab(c.point);
+                    out.push(WallContact {
+                        wall_id: id_base + c.local_id,
+                        overlap_m: c.overlap_m,
+                        normal: pose.to_lab(c.normal),
+                        contact_point,
+                        wall_velocity: pose.wall_velocity(contact_point),
+                    });
+                }),
+                None => self.push_translated(p_lab, radius, DVec3::ZERO, DVec3::ZERO, id_base, out),
+            },
+            MeshMotion::Translating { velocity_m_s, .. } => {
+                self.push_translated(p_lab, radius, self.displacement(time_s), velocity_m_s, id_base, out)
+            }
+        }
+    }
+
+    fn push_translated(&self, p: DVec3, radius: f64, shift: DVec3, v: DVec3, id_base: u32, out: &mut WallContacts) {
+        self.mesh.query(p - shift, radius, |c| {
+            out.push(WallContact {
+                wall_id: id_base + c.local_id,
+                overlap_m: c.overlap_m,
+                normal: c.normal,
+                contact_point: c.point + shift,
+                wall_velocity: v,
+            });
+        });
+    }
+}
+
+/// The wall ids of each mesh of a world (`meshes` in order): the first block starts at
+/// [`MESH_WALL_ID_BASE`], each next one where the previous ends.
+pub fn mesh_wall_ids(meshes: &[MeshWall]) -> Vec<Range<u32>> {
+    let mut base = MESH_WALL_ID_BASE;
+    meshes
+        .iter()
+        .map(|m| {
+            let r = base..base + m.mesh.id_span();
+            base = r.end;
+            r
+        })
+        .collect()
+}
+
+/// Appends the contacts of a sphere with every mesh (see [`MeshWall::add_contacts`]).
+#[inline]
+pub(crate) fn add_mesh_contacts(
+    meshes: &[MeshWall],
+    p_lab: DVec3,
+    radius: f64,
+    drum: Option<&DrumPose>,
+    time_s: f64,
+    out: &mut WallContacts,
+) {
+    let mut base = MESH_WALL_ID_BASE;
+    for m in meshes {
+        m.add_contacts(p_lab, radius, drum, time_s, base, out);
+        base += m.mesh.id_span();
+    }
+}
+
+/// Whether `wall_id` belongs to a mesh that turns with the drum (`has_drum`: the world has one).
+#[inline]
+pub(crate) fn is_rotating_mesh_id(meshes: &[MeshWall], wall_id: u32, has_drum: bool) -> bool {
+    if !has_drum || wall_id < MESH_WALL_ID_BASE {
+        return false;
+    }
+    let mut base = MESH_WALL_ID_BASE;
+    for m in meshes {
+        let end = base + m.mesh.id_span();
+        if wall_id < end {
+            return wall_id >= base && m.motion == MeshMotion::Rotating;
+        }
+        base = end;
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tri(a: DVec3, b: DVec3, c: DVec3) -> TriGeom {
+        TriGeom { a, b, c, ab: b - a, ac: c - a, normal: (b - a).cross(c - a).normalize() }
+    }
+
+    #[test]
+    fn closest_point_regions() {
+        let t = tri(DVec3::ZERO, DVec3::X, DVec3::Y);
+        let z = DVec3::new(0.0, 0.0, 0.3);
+        let (q, f) = t.closest_point(DVec3::new(0.2, 0.2, 0.0) + z);
+        assert_eq!(f, Feature::Face);
+        assert!(q.distance(DVec3::new(0.2, 0.2, 0.0)) < 1e-15);
+        assert_eq!(t.closest_point(DVec3::new(-1.0, -1.0, 0.0) + z), (DVec3::ZERO, Feature::Vertex(0)));
+        assert_eq!(t.closest_point(DVec3::new(2.0, -0.5, 0.0) + z), (DVec3::X, Feature::Vertex(1)));
+        assert_eq!(t.closest_point(DVec3::new(-0.5, 2.0, 0.0) + z), (DVec3::Y, Feature::Vertex(2)));
+        assert_eq!(t.closest_point(DVec3::new(0.5, -1.0, 0.0) + z), (DVec3::new(0.5, 0.0, 0.0), Feature::Edge(0)));
+        assert_eq!(t.closest_point(DVec3::new(-1.0, 0.25, 0.0) + z), (DVec3::new(0.0, 0.25, 0.0), Feature::Edge(2)));
+        let (q, f) = t.closest_point(DVec3::new(1.0, 1.0, 0.0) + z);
+        assert_eq!(f, Feature::Edge(1));
+        assert!(q.distance(DVec3::new(0.5, 0.5, 0.0)) < 1e-15);
+    }
+
+    #[test]
+    fn patches_split_at_sharp_edges_only() {
+        // A flat square (2 triangles) and a face folded up by 90 degrees along x = 1.
+        let v = vec![
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+            DVec3::new(1.0, 0.0, 1.0),
+        ];
+        let m = TriMesh::new(v, vec![[0, 1, 2], [0, 2, 3], [1, 4, 2]]).unwrap();
+        assert_eq!(m.patches(), 2);
+        assert_eq!(m.patch(0), m.patch(1));
+        assert_ne!(m.patch(0), m.patch(2));
+        assert_eq!(m.neighbours(0), [None, Some(2), Some(1)]);
+        assert_eq!(m.id_span(), 5);
+    }
+}
