@@ -239,6 +239,7 @@ fn dem_run_grinds_an_ore_charge_and_compares_with_the_population_balance() {
         assert!(text.starts_with("time_s,passing_"), "{f}");
     }
     assert!(std::fs::read_to_string(out.join("breakage.csv")).unwrap().starts_with("time_s,particle_id,"));
+    assert!(std::fs::read_to_string(out.join("index.html")).unwrap().contains("population balance"));
     let vtu = std::fs::read_to_string(out.join("vtk/particles_00002.vtu")).unwrap();
     assert!(vtu.contains("Name=\"diameter_mm\"") && vtu.contains("Name=\"damage\""));
     // An [ore] without a [mill], and an unknown key, are refused with their key named.

@@ -245,10 +245,87 @@ pub fn execute_ore_mill(spec: &OreMillSpec, out: Option<&Path>, quiet: bool, vtk
                 chart.series.push(Series::line(format!("PBM t = {t:.3} s"), pts(p)));
             }
         }
-        write_file(&out.join("product.svg"), &render_svg(&chart, 900, 600)?)?;
+        let svg = render_svg(&chart, 900, 600)?;
+        write_file(&out.join("product.svg"), &svg)?;
+        write_file(&out.join("index.html"), &html_report(&sum, &sieves_mm, &times, &dem, &pbm, svg))?;
         write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
     }
     Ok(sum)
+}
+
+/// The self-contained HTML report: the run, the product over time from the DEM and from the
+/// population balance, the chart.
+fn html_report(
+    sum: &serde_json::Value,
+    sieves_mm: &[f64],
+    times: &[f64],
+    dem: &[Vec<f64>],
+    pbm: &PbmPrediction,
+    svg: String,
+) -> String {
+    use comminute_report::{Block, HtmlTable, Report, Section, fmt_sig};
+    let kv = |k: &str| (k.to_string(), sum[k].to_string());
+    let mut header = vec!["time (s)".to_string(), "source".to_string()];
+    header.extend(sieves_mm.iter().map(|x| format!("passing {} mm (%)", fmt_sig(*x, 3))));
+    let mut rows = Vec::new();
+    for (k, t) in times.iter().enumerate() {
+        let row = |src: &str, p: &[f64]| {
+            let mut r = vec![fmt_sig(*t, 3), src.to_string()];
+            r.extend(p.iter().map(|v| fmt_sig(100.0 * v, 3)));
+            r
+        };
+        rows.push(row("DEM", &dem[k]));
+        if let Some(p) = pbm.passing.get(k) {
+            rows.push(row("population balance", p));
+        }
+    }
+    let mut paragraphs = vec![
+        "The ore breaks in the DEM when the work its contacts' normal forces do over a loading episode, \
+         split between the bodies by their compliances, reaches its fracture energy (M-9 .. M-12, lowered \
+         by damage M-14); the progeny follow King's t_n (M-3) with t10 from the configured model. The \
+         population balance is the mechanistic model fed with the collision spectrum of the media of \
+         this run, the same fracture energies, damage, t10 and t-family, and no surface breakage."
+            .to_string(),
+    ];
+    if let Some(why) = &pbm.skipped {
+        paragraphs.push(format!("The population balance was not computed: {why}."));
+    }
+    let report = Report {
+        title: "DEM batch grinding with breakage".into(),
+        subtitle: format!("{} s of grinding", sum["simulated_s"]),
+        sections: vec![
+            Section {
+                heading: "Product size distribution".into(),
+                paragraphs,
+                blocks: vec![
+                    Block::Figure { svg, caption: "Cumulative passing over time".into(), png_file: None },
+                    Block::Table(HtmlTable { caption: String::new(), header, rows }),
+                ],
+            },
+            Section {
+                heading: "Run".into(),
+                paragraphs: Vec::new(),
+                blocks: vec![Block::KeyValues(
+                    [
+                        "n_balls",
+                        "n_feed_particles",
+                        "ore_mass_kg",
+                        "dt_s",
+                        "steps",
+                        "wall_s",
+                        "breakage_events",
+                        "wall_s_per_breakage_event",
+                        "particles_final",
+                        "power_torque_w",
+                    ]
+                    .iter()
+                    .map(|k| kv(k))
+                    .collect(),
+                )],
+            },
+        ],
+    };
+    comminute_report::render_html(&report)
 }
 
 /// A few lines for the terminal from the summary of [`execute_ore_mill`].
