@@ -182,6 +182,25 @@ fn read_cdf(path: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
     Ok((t.positive("energy_j")?, t.numbers_in("cumulative_fraction", 0.0, 1.0, "a cumulative fraction")?))
 }
 
+/// Median collision energy (J) over all collision types: from the DEM's events themselves when
+/// the spectrum comes from a DEM run (the exact median of the events above the cut-off), else
+/// from the binned spectra of the tables (the bin energy where the cumulative frequency reaches
+/// one half). The one definition `simulate` and `sweep` report.
+pub fn median_collision_energy_j(dem: Option<&DemRecord>, env: &CollisionEnvironment) -> Option<f64> {
+    match dem {
+        Some(d) => dem_median_energy_j(d),
+        None => env.median_energy_j(),
+    }
+}
+
+/// The median of a DEM run's collision energies above its cut-off, both types (J).
+pub fn dem_median_energy_j(d: &DemRecord) -> Option<f64> {
+    let mut all: Vec<f64> =
+        d.energies_ball_ball_j.iter().chain(&d.energies_ball_wall_j).copied().filter(|e| *e >= d.cutoff_j).collect();
+    all.sort_by(f64::total_cmp);
+    (!all.is_empty()).then(|| all[all.len() / 2])
+}
+
 /// The environment and (when known) the shell power: from DEM (run or given) or from tables.
 pub fn environment(cfg: &SimulateConfig, dem: Option<&DemRecord>) -> Result<(CollisionEnvironment, Option<f64>)> {
     match (&cfg.environment, dem) {
@@ -356,7 +375,7 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
     s.push_str(&format!(
         "collisions {} /s (median {} mJ), power {} W, hold-up {} kg, P/M {} kW/t\n",
         num(env.frequency_per_s()),
-        env.median_energy_j().map_or("n/a".into(), |e| num(e * 1e3)),
+        median_collision_energy_j(dem.as_ref(), &env).map_or("n/a".into(), |e| num(e * 1e3)),
         power_w.map_or("n/a".into(), num),
         num(holdup),
         power_w.map_or("n/a".into(), |p| num(p / holdup))
@@ -386,4 +405,33 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
     }
     s.push_str(&format!("report: {}\n", a.out.join("index.html").display()));
     Ok(s)
+}
+
+#[cfg(test)]
+mod median_tests {
+    use super::*;
+
+    #[test]
+    fn the_dem_median_is_the_median_of_the_events_above_the_cut_off_of_both_types() {
+        let rec = DemRecord {
+            mill: MillToml::default(),
+            n_balls: 1,
+            rpm: 1.0,
+            power_w: 1.0,
+            power_dissipation_w: 1.0,
+            measured_s: 1.0,
+            cutoff_j: 1e-4,
+            frequency_ball_ball_per_s: 3.0,
+            frequency_ball_wall_per_s: 2.0,
+            energies_ball_ball_j: vec![5e-3, 1e-5, 2e-3, 4e-3],
+            energies_ball_wall_j: vec![1e-3, 3e-3],
+            toe_shoulder_deg: None,
+            wall_s: 0.0,
+            particle_steps_per_s: 0.0,
+        };
+        // Above 1e-4 J: 1, 2, 3, 4, 5 mJ -> 3 mJ.
+        assert_eq!(dem_median_energy_j(&rec), Some(3e-3));
+        let empty = DemRecord { energies_ball_ball_j: vec![1e-5], energies_ball_wall_j: Vec::new(), ..rec };
+        assert_eq!(dem_median_energy_j(&empty), None);
+    }
 }

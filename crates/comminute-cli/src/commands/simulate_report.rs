@@ -73,7 +73,7 @@ pub fn write_outputs(
         "holdup_kg": holdup,
         "specific_power_kw_t": specific_power_kw_t,
         "collision_frequency_per_s": env.frequency_per_s(),
-        "median_collision_energy_j": env.median_energy_j(),
+        "median_collision_energy_j": crate::commands::simulate::median_collision_energy_j(dem, env),
         "collision_types": env.types.iter().map(|t| json!({
             "type": t.name, "frequency_per_s": t.frequency_per_s, "median_energy_j": t.median_energy_j(),
             "mean_energy_j": t.mean_energy_j(), "dissipation_w": t.power_w(), "bins": t.bins.len(),
@@ -328,7 +328,7 @@ pub fn write_outputs(
                 paragraphs: vec![format!(
                     "{} collisions per second above the cut-off, median energy {} mJ; the spectra are the bins the model used (M-39).",
                     fmt_sig(env.frequency_per_s(), 4),
-                    opt(env.median_energy_j(), 1e3)
+                    opt(crate::commands::simulate::median_collision_energy_j(dem, env), 1e3)
                 )],
                 blocks: vec![Block::Figure { svg: svg_spectrum, caption: "Cumulative distribution of the collision energies per type.".into(), png_file: Some("spectrum.png".into()) }],
             },

@@ -154,21 +154,9 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     let mill_index = |m: &MillToml| mills.iter().position(|x| x == m).expect("every mill was run");
     let dem_of = |m: &MillToml| &dems[mill_index(m)].0;
     // Median collision energy of each mill's events above the cut-off (once per mill, not per
-    // material).
-    let medians: Vec<Option<f64>> = dems
-        .iter()
-        .map(|(dem, _)| {
-            let mut all: Vec<f64> = dem
-                .energies_ball_ball_j
-                .iter()
-                .chain(&dem.energies_ball_wall_j)
-                .copied()
-                .filter(|e| *e >= dem.cutoff_j)
-                .collect();
-            all.sort_by(f64::total_cmp);
-            (!all.is_empty()).then(|| all[all.len() / 2])
-        })
-        .collect();
+    // material), as `simulate` reports it.
+    let medians: Vec<Option<f64>> =
+        dems.iter().map(|(dem, _)| crate::commands::simulate::dem_median_energy_j(dem)).collect();
     // Reference rates per material.
     let mut materials: Vec<String> = points.iter().map(|p| p.material.clone()).collect();
     materials.sort();
