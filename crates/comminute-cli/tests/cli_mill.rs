@@ -250,3 +250,90 @@ fn dem_run_grinds_an_ore_charge_and_compares_with_the_population_balance() {
     let e = fails(&["dem", "run", cfg.to_str().unwrap()]);
     assert!(e.contains("grind_time_s"), "{e}");
 }
+
+/// The reference STL drum of the lab mill (8 square lifters), if the shared benchmarks are there.
+fn reference_stl() -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/benchmarks/liggghts/meshes/mill_D300_L300_8sq10.stl");
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipped: {} is not there", p.display());
+        None
+    }
+}
+
+#[test]
+fn dem_mill_runs_on_the_reference_stl_drum() {
+    let Some(stl) = reference_stl() else { return };
+    let stl = stl.to_str().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let cp = dir.path().join("cp.json");
+    // The lab mill on its STL drum for a few hundred steps, with a snapshot and a checkpoint.
+    let lab = |more: &[&str]| -> Vec<String> {
+        let base =
+            ["dem", "mill", "--drum-stl", stl, "--rolling", "liggghts", "--settle-s", "0.002", "--warmup-revs", "0"];
+        base.iter().chain(more).map(|s| s.to_string()).collect()
+    };
+    let s = ok_json(&strs(&lab(&[
+        "--measure-revs",
+        "0.002",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--vtk-every-s",
+        "1",
+        "--checkpoint",
+        cp.to_str().unwrap(),
+    ])));
+    assert_eq!(s["n_balls"], 467);
+    assert_eq!(s["mill"]["drum_stl"], stl);
+    assert_eq!(s["mill"]["drum_stl_triangles"], 1104);
+    assert!(s["mill"].get("lifter_count").is_none(), "{}", s["mill"]);
+    assert!(s["power_torque_w"].as_f64().unwrap().is_finite());
+    let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["mill"]["drum_stl_triangles"], 1104);
+    // The snapshot draws the mesh (not the empty analytic triangulation).
+    let drum = std::fs::read_to_string(out.join("vtk/drum_00000.vtu")).unwrap();
+    assert!(drum.contains("NumberOfCells=\"1104\""), "{}", &drum[..300]);
+    // The run continues from its checkpoint; the analytic drum is another mill.
+    let r = ok_json(&strs(&lab(&["--measure-revs", "0.001", "--quiet", "--resume", cp.to_str().unwrap()])));
+    assert_eq!(r["resumed_at_s"], s["simulated_s"]);
+    let analytic: Vec<String> = ["dem", "mill", "--settle-s", "0.002", "--warmup-revs", "0", "--rolling", "liggghts"]
+        .iter()
+        .chain(&["--measure-revs", "0.001", "--quiet", "--resume", cp.to_str().unwrap()])
+        .map(|s| s.to_string())
+        .collect();
+    let e = fails(&strs(&analytic));
+    assert!(e.contains("drum"), "{e}");
+    // Lifter options do not go with an STL drum.
+    let e = fails(&strs(&lab(&["--measure-revs", "0.001", "--lifter-count", "4"])));
+    assert!(e.contains("--lifter"), "{e}");
+
+    // `dem run` with `drum_stl` relative to the config file, its scale, and its errors.
+    std::fs::create_dir_all(dir.path().join("meshes")).unwrap();
+    std::fs::copy(stl, dir.path().join("meshes/drum.stl")).unwrap();
+    let cfg = dir.path().join("mill.toml");
+    let text = "version = 1\n[mill]\ndrum_stl = \"meshes/drum.stl\"\nstl_scale_m_per_unit = 1.0\nrolling = \"liggghts\"\n\
+        settle_s = 0.002\nwarmup_revolutions = 0\nmeasure_revolutions = 0.001\n";
+    std::fs::write(&cfg, text).unwrap();
+    let s = ok_json(&["dem", "run", cfg.to_str().unwrap(), "--quiet"]);
+    assert_eq!(s["n_balls"], 467);
+    assert_eq!(s["mill"]["drum_stl_triangles"], 1104);
+    assert!(s["mill"]["drum_stl"].as_str().unwrap().ends_with("drum.stl"));
+    for (body, key) in [
+        (text.replace("drum.stl", "missing.stl"), "missing.stl"),
+        (text.replace("stl_scale_m_per_unit", "stl_scale"), "stl_scale"),
+        (format!("{text}lifters = 4\n"), "mill.lifters"),
+        (text.replace("drum_stl = \"meshes/drum.stl\"\n", "").replace("1.0", "0.001"), "mill.stl_scale_m_per_unit"),
+    ] {
+        std::fs::write(&cfg, &body).unwrap();
+        let e = fails(&["dem", "run", cfg.to_str().unwrap()]);
+        assert!(e.contains(key), "{body}: {e}");
+    }
+    // An STL in mm read as metres is refused by the size check.
+    std::fs::write(&cfg, text.replace("1.0", "1000.0")).unwrap();
+    let e = fails(&["dem", "run", cfg.to_str().unwrap()]);
+    assert!(e.contains("scale"), "{e}");
+}

@@ -303,6 +303,16 @@ impl From<TriMesh> for TriMeshData {
     }
 }
 
+/// Two meshes are equal when they have the same vertices, triangles and curvature angle: the
+/// geometry and the contact rule (the search grid, which changes no result, is not compared).
+impl PartialEq for TriMesh {
+    fn eq(&self, other: &Self) -> bool {
+        self.vertices == other.vertices
+            && self.triangles == other.triangles
+            && self.curvature_deg.to_bits() == other.curvature_deg.to_bits()
+    }
+}
+
 impl TryFrom<TriMeshData> for TriMesh {
     type Error = DemError;
     fn try_from(d: TriMeshData) -> Result<Self> {
@@ -849,7 +859,7 @@ pub enum MeshMotion {
 }
 
 /// A triangle mesh placed in the world, with its motion.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MeshWall {
     /// The mesh (its own frame).
     pub mesh: TriMesh,
@@ -879,6 +889,27 @@ impl MeshWall {
             MeshMotion::Rotating => DVec3::ZERO,
             MeshMotion::Translating { velocity_m_s, offset_m } => offset_m + velocity_m_s * time_s,
         }
+    }
+
+    /// The mesh in the lab frame (for visualisation): its vertices placed as the contacts see
+    /// them, turned by the drum angle `theta` (rad) for a rotating mesh, displaced to world time
+    /// `time_s` for a translating one; and its triangles (vertex indices).
+    pub fn lab_triangles(&self, theta: f64, time_s: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let pose = DrumPose::new(theta, 0.0);
+        let shift = self.displacement(time_s);
+        let vertices = self
+            .mesh
+            .vertices()
+            .iter()
+            .map(|&v| {
+                let q = match self.motion {
+                    MeshMotion::Rotating => pose.to_lab(v),
+                    MeshMotion::Translating { .. } => v + shift,
+                };
+                [q.x, q.y, q.z]
+            })
+            .collect();
+        (vertices, self.mesh.triangles().to_vec())
     }
 
     /// Appends the contacts of a sphere (centre `p_lab`, lab frame) with the mesh to `out` (not

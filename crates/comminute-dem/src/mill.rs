@@ -2,9 +2,10 @@
 //! overlap, settling in the still drum, warm-up and a measuring window, with the collision
 //! energy spectrum (M-39), the mill power two ways and the charge's toe and shoulder.
 //!
-//! The liner is smooth or has lifter bars of any face angle ([`Liner`]); the charge is one ball
-//! size or a mix given by mass fractions ([`BallSize`]); a run can be saved at its end and
-//! continued exactly ([`MillCheckpoint`], [`run_mill_from`]).
+//! The liner is smooth or has lifter bars of any face angle ([`Liner`]), or the whole drum is a
+//! triangle mesh (an STL drum, [`MillSpec::drum_mesh`]); the charge is one ball size or a mix
+//! given by mass fractions ([`BallSize`]); a run can be saved at its end and continued exactly
+//! ([`MillCheckpoint`], [`run_mill_from`]).
 
 use std::time::Instant;
 
@@ -14,6 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::events::CollisionEvent;
+use crate::mesh::{MeshWall, TriMesh};
 use crate::spectrum::{AngularHistogram, Spectrum, SpectrumOptions};
 use crate::walls::{Drum, LifterBar};
 use crate::world::{DrumState, World};
@@ -149,8 +151,17 @@ pub struct MillSpec {
     /// A mix of ball sizes by mass fraction (see [`validate_ball_sizes`]); empty (the default):
     /// one size, `ball_diameter_m`.
     pub ball_sizes: Vec<BallSize>,
-    /// Liner profile.
+    /// Liner profile of the analytic drum (not used when `drum_mesh` is given).
     pub liner: Liner,
+    /// An STL drum: a triangle mesh (m, drum frame: axis +y through the origin, the charge
+    /// between `y = 0` and `y = length_m`, as [`crate::mesh`] describes) in place of the analytic
+    /// shell, end plates and lifters. [`MillSpec::build`] keeps the analytic drum's state, without
+    /// walls ([`Drum::without_walls`]), to carry the angle and speed, and adds the mesh turning
+    /// with it ([`MeshWall::rotating`]). `diameter_m` and `length_m` still give the ball count
+    /// (M-38, the full drum volume) and the critical speed (M-32). `None` (the default): the
+    /// analytic drum of `liner`. The mesh is parsed by the caller (e.g.
+    /// [`TriMesh::from_stl_bytes`]); the library reads no file.
+    pub drum_mesh: Option<TriMesh>,
     /// Ball material.
     pub ball: ElasticMaterial,
     /// Shell (and lifter, end plate) material.
@@ -188,6 +199,7 @@ impl Default for MillSpec {
             ball_diameter_m: 0.025,
             ball_sizes: Vec::new(),
             liner: Liner::SquareLifters { count: 8, height_m: 0.010, width_m: 0.010 },
+            drum_mesh: None,
             ball: ElasticMaterial::ct13_steel(),
             wall: ElasticMaterial::ct13_steel(),
             restitution: 0.35,
@@ -398,7 +410,9 @@ impl MillSpec {
         }
     }
 
-    /// The drum: the shell with end plates and the liner's bars (M-38).
+    /// The analytic drum: the shell with end plates and the liner's bars (M-38). With a
+    /// [`MillSpec::drum_mesh`], [`MillSpec::build`] uses the smooth drum of the same size
+    /// without walls instead (see there).
     pub fn drum(&self) -> Result<Drum> {
         match self.liner.bars() {
             None => Drum::smooth(self.diameter_m, self.length_m),
@@ -408,8 +422,15 @@ impl MillSpec {
 
     /// The world with the balls inserted in the lower part of the still drum, without overlap.
     ///
+    /// The drum is the analytic one of [`MillSpec::drum`]; or, with a [`MillSpec::drum_mesh`],
+    /// `Drum::smooth(diameter_m, length_m)` without walls carrying the mesh, which turns with it
+    /// (its search grid rebuilt with cells of `0.4 d_max` reaching the largest ball radius,
+    /// which changes no result).
+    ///
     /// Insertion: a cubic lattice of spacing `1.05 d_max` (the largest ball) inside the shell
-    /// less the lifter height, filled from the lowest site (ties by x, then y). With a mix the
+    /// less the lifter height (for a mesh: inside its inner radius about the axis, see
+    /// [`mesh_inner_radius_m`], and the shell radius `diameter_m / 2` if that is smaller),
+    /// filled from the lowest site (ties by x, then y). With a mix the
     /// sizes take the sites in an interleaved order (each next ball is of the size furthest
     /// behind its share of the balls so far, the largest size on ties), so that the bed does not
     /// start segregated. When that lattice has too few sites (a mix with many small balls), the
@@ -438,11 +459,20 @@ impl MillSpec {
         )?;
         let mut w = World::new(self.time_step(), bb, bw);
         w.set_threads(self.threads)?;
-        w.drum = Some(DrumState { drum: self.drum()?, theta: 0.0, omega: 0.0 });
+        match &self.drum_mesh {
+            None => w.drum = Some(DrumState { drum: self.drum()?, theta: 0.0, omega: 0.0 }),
+            Some(mesh) => {
+                self.check_drum_mesh(mesh)?;
+                let drum = Drum::smooth(self.diameter_m, self.length_m)?.without_walls();
+                w.drum = Some(DrumState { drum, theta: 0.0, omega: 0.0 });
+                let d = self.largest_ball_m();
+                w.meshes.push(MeshWall::rotating(mesh.clone().with_grid(0.4 * d, 0.5 * d)?));
+            }
+        }
         let order = insertion_order(&counts);
         let diameters: Vec<f64> = counts.iter().map(|c| c.diameter_m).collect();
         let n = order.len();
-        let lifter_h = self.liner.lifter_height_m();
+        let lifter_h = self.insertion_inset_m();
         let mut sites = self.lattice_sites();
         let placed: Vec<(DVec3, usize)> = if sites.len() >= n {
             // Lowest sites first; ties broken by x then y so the order is deterministic.
@@ -466,11 +496,45 @@ impl MillSpec {
         Ok(w)
     }
 
+    /// Checks that a drum mesh is the size of this mill (within 5 %: its largest distance from
+    /// the axis is `diameter_m / 2`, it spans `0 <= y <= length_m`), which catches an STL in mm
+    /// read as metres.
+    fn check_drum_mesh(&self, mesh: &TriMesh) -> Result<()> {
+        let (lo, hi) = mesh.bounds();
+        let r_out = mesh.vertices().iter().fold(0.0_f64, |m, v| m.max(v.x.hypot(v.z)));
+        let (r, l) = (0.5 * self.diameter_m, self.length_m);
+        let tol = 0.05;
+        if (r_out - r).abs() > tol * r
+            || lo.y > tol * l
+            || hi.y < (1.0 - tol) * l
+            || lo.y < -tol * l
+            || hi.y > (1.0 + tol) * l
+        {
+            return Err(invalid(format!(
+                "the drum mesh reaches {r_out} m from the axis and spans y = {} .. {} m, but the mill is {} m in \
+                 diameter and {} m long (axis +y through the origin, from y = 0): check the mesh's frame and \
+                 scale (m per STL unit)",
+                lo.y, hi.y, self.diameter_m, self.length_m
+            )));
+        }
+        Ok(())
+    }
+
+    /// How far inside the shell radius `diameter_m / 2` the balls are inserted (m): the lifter
+    /// height of the analytic liner, or for a mesh drum `diameter_m / 2` less its inner radius
+    /// ([`mesh_inner_radius_m`]), at least 0.
+    fn insertion_inset_m(&self) -> f64 {
+        match &self.drum_mesh {
+            None => self.liner.lifter_height_m(),
+            Some(mesh) => (0.5 * self.diameter_m - mesh_inner_radius_m(mesh, self.length_m)).max(0.0),
+        }
+    }
+
     /// The sites of the insertion lattice (spacing `1.05 d_max`), unsorted.
     fn lattice_sites(&self) -> Vec<DVec3> {
         let d = self.largest_ball_m();
         let r = 0.5 * d;
-        let rmax = 0.5 * self.diameter_m - r - self.liner.lifter_height_m() - 0.1 * d;
+        let rmax = 0.5 * self.diameter_m - r - self.insertion_inset_m() - 0.1 * d;
         let s = 1.05 * d;
         let mut sites = Vec::new();
         let m = (rmax / s).ceil() as i64;
@@ -594,6 +658,9 @@ impl MillSpec {
             (Some(a), Some(b)) if a.drum == b.drum => {}
             _ => return differs("drum (diameter, length or liner)"),
         }
+        if w.meshes != fresh.meshes {
+            return differs("drum mesh (STL)");
+        }
         if w.dt.to_bits() != fresh.dt.to_bits() {
             return differs("time step");
         }
@@ -608,6 +675,48 @@ impl MillSpec {
         }
         Ok(())
     }
+}
+
+/// The inner radius of a mesh drum about its axis (+y through the origin, m): the smallest
+/// distance from the axis to a triangle of the shell or the lifters, i.e. to a triangle whose
+/// normal is more than 60 degrees from the axis (end plates excluded) and that reaches into the
+/// charge's span `0 < y < length_m`; infinite for a mesh with no such triangle. The distance is
+/// that of the triangle's projection on the xz-plane (0 when it covers the axis), so a flat facet
+/// counts by its closest chord, not its vertices: a 48-facet cylinder of radius R gives
+/// `R cos(3.75 deg)`, the reference lab drum (square lifters 10 mm high) `R - 10 mm`.
+pub fn mesh_inner_radius_m(mesh: &TriMesh, length_m: f64) -> f64 {
+    let v = mesh.vertices();
+    let mut r_in = f64::INFINITY;
+    for (k, t) in mesh.triangles().iter().enumerate() {
+        if mesh.normal(k).y.abs() > 0.5 {
+            continue;
+        }
+        let [a, b, c] = t.map(|i| v[i as usize]);
+        if a.y.max(b.y).max(c.y) <= 0.0 || a.y.min(b.y).min(c.y) >= length_m {
+            continue;
+        }
+        let p = [(a.x, a.z), (b.x, b.z), (c.x, c.z)];
+        r_in = r_in.min(distance_to_origin_2d(p));
+    }
+    r_in
+}
+
+/// Distance from the origin to a triangle of the plane (possibly degenerate: a segment or a
+/// point); 0 when the origin lies inside it.
+fn distance_to_origin_2d(p: [(f64, f64); 3]) -> f64 {
+    let cross = |a: (f64, f64), b: (f64, f64)| a.0 * b.1 - a.1 * b.0;
+    let sides = [cross(p[0], p[1]), cross(p[1], p[2]), cross(p[2], p[0])];
+    let area = sides.iter().sum::<f64>();
+    if area != 0.0 && sides.iter().all(|&s| s * area >= 0.0) {
+        return 0.0;
+    }
+    let segment = |a: (f64, f64), b: (f64, f64)| {
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let len2 = dx * dx + dy * dy;
+        let s = if len2 > 0.0 { (-(a.0 * dx + a.1 * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+        (a.0 + s * dx).hypot(a.1 + s * dy)
+    };
+    segment(p[0], p[1]).min(segment(p[1], p[2])).min(segment(p[2], p[0]))
 }
 
 /// The size (index into `counts`) of each ball in insertion order: each next ball is of the size
@@ -877,6 +986,163 @@ mod tests {
         let ok = MillSpec { ball_sizes: mix(&[(0.03, 0.7 + 4e-10), (0.02, 0.3)]), ..MillSpec::default() };
         assert_eq!(ok.ball_count(), 462);
         assert_eq!(MillSpec { ball_sizes: mix(&[(0.03, 0.5)]), ..MillSpec::default() }.ball_count(), 0);
+    }
+
+    /// A closed cylinder of radius `r` and length `l` (axis +y from the origin): `n` flat facets
+    /// (two triangles each, the facet vertices on the circle) and two end caps (fans from the
+    /// axis), as an STL drum would have it.
+    fn cylinder_mesh(r: f64, l: f64, n: usize) -> TriMesh {
+        let at = |k: usize, y: f64| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            DVec3::new(r * a.cos(), y, r * a.sin())
+        };
+        let mut tris = Vec::new();
+        for k in 0..n {
+            let (a0, a1, b0, b1) = (at(k, 0.0), at(k, l), at(k + 1, 0.0), at(k + 1, l));
+            tris.push([a0, b0, b1]);
+            tris.push([a0, b1, a1]);
+            tris.push([DVec3::ZERO, b0, a0]);
+            tris.push([DVec3::new(0.0, l, 0.0), a1, b1]);
+        }
+        TriMesh::from_triangles(&tris).unwrap()
+    }
+
+    /// The small smooth mill of the STL tests: 0.15 m x 0.10 m, 20 mm balls of a soft steel
+    /// (G = 0.1 GPa, so that the step is 10 times longer: 6e-5 s), J = 0.25 (64 balls).
+    fn small_smooth_mill() -> MillSpec {
+        let soft = ElasticMaterial::from_shear_modulus(1e8, 0.3, 7800.0);
+        MillSpec {
+            diameter_m: 0.15,
+            length_m: 0.10,
+            filling: 0.25,
+            ball_diameter_m: 0.020,
+            liner: Liner::Smooth,
+            ball: soft,
+            wall: soft,
+            settle_s: 0.25,
+            warmup_revolutions: 1.0,
+            measure_revolutions: 3.0,
+            ..MillSpec::default()
+        }
+    }
+
+    #[test]
+    fn mesh_inner_radius_counts_facets_by_their_chords() {
+        let m = cylinder_mesh(0.075, 0.10, 48);
+        let expected = 0.075 * (std::f64::consts::PI / 48.0).cos();
+        assert!((mesh_inner_radius_m(&m, 0.10) - expected).abs() < 1e-12);
+        assert_eq!(distance_to_origin_2d([(-1.0, -1.0), (1.0, -1.0), (0.0, 1.0)]), 0.0);
+        assert!((distance_to_origin_2d([(1.0, -1.0), (1.0, 1.0), (1.0, 1.0)]) - 1.0).abs() < 1e-15);
+        // Balls inserted in the mesh drum stay clear of its facets.
+        let spec = MillSpec { drum_mesh: Some(m), ..small_smooth_mill() };
+        let w = spec.build().unwrap();
+        assert_eq!(w.len(), spec.ball_count());
+        assert!(w.drum.as_ref().is_some_and(|d| !d.drum.analytic_walls));
+        assert_eq!(w.meshes.len(), 1);
+        for (p, r) in w.pos.iter().zip(&w.radius) {
+            assert!(p.x.hypot(p.z) + r < expected);
+        }
+        // A mesh of the wrong size (an STL in mm read as metres) is refused.
+        let mm = MillSpec { drum_mesh: Some(cylinder_mesh(75.0, 100.0, 48)), ..small_smooth_mill() };
+        assert!(mm.build().unwrap_err().to_string().contains("scale"));
+        // The mesh drawn in the lab frame turns with the drum.
+        let (v, t) = w.meshes[0].lab_triangles(std::f64::consts::FRAC_PI_2, 0.0);
+        assert_eq!(t.len(), 4 * 48);
+        let first = w.meshes[0].mesh.vertices()[t[0][0] as usize];
+        let lab = to_lab(first, std::f64::consts::FRAC_PI_2);
+        assert!(DVec3::from_array(v[t[0][0] as usize]).distance(lab) < 1e-15);
+    }
+
+    fn to_lab(p: DVec3, theta: f64) -> DVec3 {
+        crate::walls::to_lab_frame(p, theta)
+    }
+
+    #[test]
+    fn an_stl_drum_draws_the_power_of_the_analytic_drum() {
+        // The same smooth mill on the analytic cylinder and on a 48-facet STL cylinder with end
+        // caps, 1 revolution of warm-up and 3 measured (54,000 steps of 64 balls each). The
+        // facets grip the charge a little more than the smooth cylinder: over 12 revolutions the
+        // mesh draws +10 % with 48 facets, +3 % with 96 and +0.0 % with 192.
+        let analytic = small_smooth_mill();
+        let mut stl_bytes = Vec::new();
+        let mesh = cylinder_mesh(0.075, 0.10, 48);
+        let tris: Vec<stl_io::Triangle> = mesh
+            .triangles()
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let v = |i: u32| {
+                    let p = mesh.vertices()[i as usize] * 1e3;
+                    stl_io::Vertex::new([p.x as f32, p.y as f32, p.z as f32])
+                };
+                let n = mesh.normal(k);
+                stl_io::Triangle {
+                    normal: stl_io::Normal::new([n.x as f32, n.y as f32, n.z as f32]),
+                    vertices: [v(t[0]), v(t[1]), v(t[2])],
+                }
+            })
+            .collect();
+        stl_io::write_stl(&mut stl_bytes, tris.iter()).unwrap();
+        // Written in mm, read back with the scale 1e-3 m per unit.
+        let from_stl = TriMesh::from_stl_bytes(&stl_bytes, 1e-3).unwrap();
+        assert_eq!(from_stl.len(), 4 * 48);
+        let stl = MillSpec { drum_mesh: Some(from_stl), ..analytic.clone() };
+        let a = run_mill(&analytic, &mut |_| {}).unwrap();
+        let b = run_mill(&stl, &mut |_| {}).unwrap();
+        assert_eq!(a.n_balls, b.n_balls);
+        let rel = (b.power_torque_w - a.power_torque_w) / a.power_torque_w;
+        let rel_diss = (b.power_dissipation_w - a.power_dissipation_w) / a.power_dissipation_w;
+        eprintln!(
+            "analytic {:.3} W (dissipation {:.3} W), STL {:.3} W ({:.3} W): {:+.1} %, {:+.1} %; wall {:.2} s + {:.2} s",
+            a.power_torque_w,
+            a.power_dissipation_w,
+            b.power_torque_w,
+            b.power_dissipation_w,
+            100.0 * rel,
+            100.0 * rel_diss,
+            a.wall_s,
+            b.wall_s
+        );
+        assert!(a.power_torque_w > 0.0 && b.power_torque_w > 0.0);
+        assert!(rel.abs() < 0.15, "STL power {} W vs analytic {} W", b.power_torque_w, a.power_torque_w);
+        assert!(rel_diss.abs() < 0.15);
+        // The balls stayed in the drum and touched the mesh.
+        assert!(b.mean_contacts[1] > 1.0);
+        let w = &b.checkpoint.world;
+        assert!(w.pos.iter().all(|p| p.x.hypot(p.z) < 0.075 && p.y > 0.0 && p.y < 0.10));
+    }
+
+    #[test]
+    fn a_run_on_an_stl_drum_resumes_exactly_from_its_checkpoint() {
+        let base = MillSpec {
+            drum_mesh: Some(cylinder_mesh(0.075, 0.10, 48)),
+            settle_s: 0.01,
+            warmup_revolutions: 0.01,
+            ..small_smooth_mill()
+        };
+        let rev_steps = std::f64::consts::TAU / base.omega() / base.time_step();
+        let half = 300.0;
+        let once = MillSpec { measure_revolutions: (half - 0.25) / rev_steps, ..base.clone() };
+        let twice = MillSpec { measure_revolutions: 2.0 * once.measure_revolutions, ..base.clone() };
+        assert_eq!(2 * once.phases().measure, twice.phases().measure);
+        let whole = run_mill(&twice, &mut |_| {}).unwrap();
+        let first = run_mill(&once, &mut |_| {}).unwrap();
+        let json = serde_json::to_string(&first.checkpoint).unwrap();
+        let restored: MillCheckpoint = serde_json::from_str(&json).unwrap();
+        assert_eq!(restored.world.meshes, first.checkpoint.world.meshes);
+        let second = run_mill_from(&once, Some(restored.clone()), &mut |_| {}, None).unwrap();
+        let (a, b) = (&whole.checkpoint.world, &second.checkpoint.world);
+        assert_eq!(a.steps, b.steps);
+        assert_eq!(a.pos, b.pos, "bit-identical positions");
+        assert_eq!(a.vel, b.vel);
+        assert_eq!(a.drum.as_ref().unwrap().theta.to_bits(), b.drum.as_ref().unwrap().theta.to_bits());
+        // Another mesh, or the analytic drum, is not this checkpoint's mill.
+        let other = MillSpec { drum_mesh: Some(cylinder_mesh(0.075, 0.10, 40)), ..once.clone() };
+        let e = run_mill_from(&other, Some(restored.clone()), &mut |_| {}, None).unwrap_err().to_string();
+        assert!(e.contains("drum mesh"), "{e}");
+        let analytic = MillSpec { drum_mesh: None, ..once };
+        let e = run_mill_from(&analytic, Some(restored), &mut |_| {}, None).unwrap_err().to_string();
+        assert!(e.contains("drum"), "{e}");
     }
 
     #[test]

@@ -16,6 +16,16 @@
 //! lifter_face_angle_deg = 60            # side face to shell tangent, (0, 90]
 //! ```
 //!
+//! or an STL drum in place of the analytic shell and lifters (`drum_stl`, relative to the config
+//! file; axis +y through the origin, end plates at `y = 0` and `y = length_m`; no liner keys):
+//!
+//! ```toml
+//! version = 1
+//! [mill]
+//! drum_stl = "meshes/mill_D300_L300_8sq10.stl"
+//! stl_scale_m_per_unit = 1.0            # 0.001 for an STL in mm
+//! ```
+//!
 //! A mill with an ore charge that breaks in the DEM (batch grinding; the `[ore]` keys are in
 //! [`crate::ore_config`], see `examples/dem-ore-mill.toml`):
 //!
@@ -311,6 +321,35 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
             && table.get("mill").and_then(toml::Value::as_table).is_some_and(|t| t.contains_key("ball_mm"))
         {
             return Err(key_err(path, "mill.ball_mm", "give either ball_mm or ball_sizes_mm (a mix), not both"));
+        }
+        let mut m = m;
+        if let Some(stl) = &m.drum_stl {
+            const LINER_KEYS: [&str; 6] = [
+                "liner",
+                "lifters",
+                "lifter_height_mm",
+                "lifter_width_mm",
+                "lifter_top_width_mm",
+                "lifter_face_angle_deg",
+            ];
+            if let Some(k) = table
+                .get("mill")
+                .and_then(toml::Value::as_table)
+                .and_then(|t| LINER_KEYS.iter().find(|k| t.contains_key(**k)))
+            {
+                return Err(key_err(
+                    path,
+                    &format!("mill.{k}"),
+                    "an STL drum (drum_stl) has its own shell and lifters: leave out the liner keys",
+                ));
+            }
+            if raw.ore.is_some() {
+                return Err(key_err(path, "mill.drum_stl", "an ore mill runs the analytic drum in this version"));
+            }
+            if !stl.is_absolute() {
+                let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+                m.drum_stl = Some(base.join(stl));
+            }
         }
         if let Some(ore) = raw.ore {
             if m.ball_sizes_mm.is_some() {

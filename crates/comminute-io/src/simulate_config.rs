@@ -19,6 +19,8 @@
 //! # lifter_face_angle_deg = 60 # trapezoid bars: side face to shell tangent, (0, 90]
 //! # ball_sizes_mm = [40, 30]   # `comminute dem run` only: a ball mix instead of ball_mm,
 //! # ball_mass_fractions = [0.6, 0.4]  # by mass, summing to 1
+//! # drum_stl = "drum.stl"     # `comminute dem run` only: an STL drum (relative to this file)
+//! # stl_scale_m_per_unit = 1.0  # in place of the liner: 1 for an STL in m, 0.001 in mm
 //! rolling = "edem"             # edem | liggghts | none
 //! warmup_revolutions = 2.0
 //! measure_revolutions = 3.0
@@ -162,6 +164,12 @@ fn d_mu_r() -> f64 {
 fn d_cutoff() -> f64 {
     1e-4
 }
+fn d_stl_scale() -> f64 {
+    1.0
+}
+fn is_unit_scale(s: &f64) -> bool {
+    *s == 1.0
+}
 
 /// `[mill]`: the DEM mill, in the field's units.
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
@@ -231,6 +239,16 @@ pub struct MillToml {
     /// Spectrum cut-off (J).
     #[serde(default = "d_cutoff")]
     pub cutoff_j: f64,
+    /// An STL drum (`comminute dem run` only) in place of the analytic shell, end plates and
+    /// lifters: an ASCII or binary STL, axis +y through the origin, end plates at `y = 0` and
+    /// `y = length_m` (the frame of the LIGGGHTS reference drums). As written, the path is
+    /// relative to the config file; [`crate::dem_config::parse_dem_config`] resolves it
+    /// against the config file's folder. The liner keys are then left out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drum_stl: Option<PathBuf>,
+    /// Metres per STL unit of `drum_stl` (1 for an STL in metres, 0.001 for one in mm).
+    #[serde(default = "d_stl_scale", skip_serializing_if = "is_unit_scale")]
+    pub stl_scale_m_per_unit: f64,
 }
 
 impl Default for MillToml {
@@ -256,6 +274,14 @@ impl MillToml {
         pos("cutoff_j", self.cutoff_j)?;
         pos("lifter_height_mm", self.lifter_height_mm)?;
         pos("lifter_width_mm", self.lifter_width_mm)?;
+        pos("stl_scale_m_per_unit", self.stl_scale_m_per_unit)?;
+        if self.drum_stl.is_none() && self.stl_scale_m_per_unit != 1.0 {
+            return Err(key_err(
+                path,
+                &format!("{key}.stl_scale_m_per_unit"),
+                "is the scale of drum_stl, which is not given",
+            ));
+        }
         let range = |k: &str, v: f64, lo: f64, hi: f64| {
             if v.is_finite() && v > lo && v < hi {
                 Ok(())
@@ -629,6 +655,13 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
             path,
             "mill.ball_sizes_mm",
             "the mechanistic model takes one ball size (ball_mm) in this version; run ball mixes with `comminute dem run`",
+        ));
+    }
+    if mill.drum_stl.is_some() {
+        return Err(key_err(
+            path,
+            "mill.drum_stl",
+            "the mechanistic model runs the analytic drum in this version; run STL drums with `comminute dem run`",
         ));
     }
     let environment = match &raw.spectrum {

@@ -1,6 +1,7 @@
 //! `comminute dem mill`: the DEM of a standard tumbling mill (M-34 .. M-39), with square,
-//! trapezoidal or no lifters (M-38), one ball size or a mix, and exact checkpoints; `comminute
-//! dem run`: the same from a `[mill]` configuration, or a free-form scene.
+//! trapezoidal or no lifters (M-38) or an STL drum, one ball size or a mix, and exact
+//! checkpoints; `comminute dem run`: the same from a `[mill]` configuration, or a free-form
+//! scene.
 
 use std::path::{Path, PathBuf};
 
@@ -8,6 +9,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use comminute_dem::contact::RollingModel;
 use comminute_dem::events::CollisionKind;
+use comminute_dem::mesh::TriMesh;
 use comminute_dem::mill::{BallSize, Liner, MillCheckpoint, MillResult, MillSpec, run_mill_from, validate_ball_sizes};
 use comminute_dem::spectrum::liggghts_reference;
 use serde_json::json;
@@ -125,6 +127,15 @@ pub struct MillArgs {
     /// (0, 90]; 90 = square).
     #[arg(long)]
     pub lifter_face_angle_deg: Option<f64>,
+    /// An STL drum (ASCII or binary) in place of the analytic shell, end plates and lifters:
+    /// axis +y through the origin, end plates at y = 0 and y = --length-m (the frame of the
+    /// LIGGGHTS reference drums); --diameter-m and --length-m still give the ball count and the
+    /// critical speed. No --lifter-* options with it.
+    #[arg(long, value_name = "FILE.stl")]
+    pub drum_stl: Option<PathBuf>,
+    /// Metres per unit of the --drum-stl file (1 for an STL in metres, 0.001 for one in mm).
+    #[arg(long, default_value_t = 1.0, value_name = "M_PER_UNIT")]
+    pub stl_scale: f64,
     /// Rolling friction model.
     #[arg(long, value_enum, default_value_t = RollingChoice::Edem)]
     pub rolling: RollingChoice,
@@ -240,6 +251,33 @@ fn liner(a: &MillArgs) -> Result<Liner> {
     })
 }
 
+/// Reads an STL drum (`scale` m per unit) for [`MillSpec::drum_mesh`].
+fn read_drum_stl(path: &Path, scale: f64) -> Result<TriMesh> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading the drum STL {}", path.display()))?;
+    TriMesh::from_stl_bytes(&bytes, scale).with_context(|| format!("{}: not a valid STL drum", path.display()))
+}
+
+/// Records an STL drum in a summary's mill table: the path, the scale and the triangle count, in
+/// place of the liner's keys.
+fn record_drum_stl(mill_json: &mut serde_json::Value, path: &Path, scale: f64, mesh: &TriMesh) {
+    if let Some(t) = mill_json.as_object_mut() {
+        for k in [
+            "liner",
+            "lifters",
+            "lifter_count",
+            "lifter_height_mm",
+            "lifter_width_mm",
+            "lifter_top_width_mm",
+            "lifter_face_angle_deg",
+        ] {
+            t.remove(k);
+        }
+        t.insert("drum_stl".into(), json!(path.display().to_string()));
+        t.insert("stl_scale_m_per_unit".into(), json!(scale));
+        t.insert("drum_stl_triangles".into(), json!(mesh.len()));
+    }
+}
+
 /// The ball charge of `dem mill`'s options: one size (today's `--ball-mm 25`) or a mix.
 fn ball_sizes(a: &MillArgs) -> Result<Vec<BallSize>> {
     for &d in &a.ball_mm {
@@ -266,6 +304,23 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
     }
     let ball_sizes = ball_sizes(a)?;
     let liner = liner(a)?;
+    let drum_mesh = match &a.drum_stl {
+        None if a.stl_scale != 1.0 => bail!("--stl-scale is the scale of --drum-stl, which is not given"),
+        None => None,
+        Some(p) => {
+            if a.lifter_count.is_some()
+                || a.lifter_height_mm.is_some()
+                || a.lifter_top_width_mm.is_some()
+                || a.lifter_face_angle_deg.is_some()
+            {
+                bail!("--drum-stl has its own shell and lifters: leave out the --lifter-* options");
+            }
+            if !(a.stl_scale.is_finite() && a.stl_scale > 0.0) {
+                bail!("--stl-scale must be positive, got {}", a.stl_scale);
+            }
+            Some(read_drum_stl(p, a.stl_scale)?)
+        }
+    };
     let spec = MillSpec {
         diameter_m: a.diameter_m,
         length_m: a.length_m,
@@ -274,6 +329,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         ball_diameter_m: a.ball_mm.iter().fold(0.0, |m: f64, &d| m.max(d)) * 1e-3,
         ball_sizes,
         liner,
+        drum_mesh,
         rolling: match a.rolling {
             RollingChoice::Edem => RollingModel::Edem,
             RollingChoice::Liggghts => RollingModel::Liggghts,
@@ -309,6 +365,9 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         mill_json["lifter_height_mm"] = json!(bar.height_m * 1e3);
         mill_json["lifter_top_width_mm"] = json!(bar.top_width_m * 1e3);
         mill_json["lifter_face_angle_deg"] = json!(bar.face_angle_deg);
+    }
+    if let (Some(p), Some(mesh)) = (&a.drum_stl, &spec.drum_mesh) {
+        record_drum_stl(&mut mill_json, p, a.stl_scale, mesh);
     }
     let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
     execute_mill(global, &spec, &a.output, &mill_json, files)
@@ -365,7 +424,14 @@ pub fn execute_mill(
                 };
                 write(format!("particles_{k:05}.vtu"), &text)?;
                 if let Some(d) = &w.drum {
-                    let (v, t) = d.drum.triangulate(d.theta, 96);
+                    // The analytic walls (none for an STL drum) and the meshes, in the lab frame.
+                    let (mut v, mut t) = d.drum.triangulate(d.theta, 96);
+                    for m in &w.meshes {
+                        let (mv, mt) = m.lab_triangles(d.theta, w.time);
+                        let base = v.len() as u32;
+                        v.extend(mv);
+                        t.extend(mt.iter().map(|tri| tri.map(|i| i + base)));
+                    }
                     write(format!("drum_{k:05}.vtu"), &comminute_io::vtk::triangles_vtu(&v, &t))?;
                 }
                 k += 1;
@@ -444,7 +510,8 @@ pub fn execute_mill(
             num(shoulder)
         ));
     }
-    let is_lab = (spec.diameter_m - 0.3).abs() < 1e-9
+    let is_lab = spec.drum_mesh.is_none()
+        && (spec.diameter_m - 0.3).abs() < 1e-9
         && (spec.length_m - 0.3).abs() < 1e-9
         && r.ball_sizes.len() == 1
         && (r.ball_sizes[0].diameter_m - 0.025).abs() < 1e-12
@@ -507,6 +574,12 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             {
                 // `ball_mm` keeps its default beside a mix: leave it out of the summary.
                 t.remove("ball_mm");
+            }
+            if let Some(p) = &m.drum_stl {
+                // Resolved against the config file's folder by the parser.
+                let mesh = read_drum_stl(p, m.stl_scale_m_per_unit)?;
+                record_drum_stl(&mut mill_json, p, m.stl_scale_m_per_unit, &mesh);
+                spec.drum_mesh = Some(mesh);
             }
             let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
             execute_mill(global, &spec, &a.output, &mill_json, files)
