@@ -53,6 +53,7 @@ pub mod progeny;
 pub mod scene;
 pub mod spectrum;
 pub mod strength;
+mod team;
 pub mod walls;
 pub mod world;
 

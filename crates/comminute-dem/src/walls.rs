@@ -50,7 +50,7 @@
 //! (its overlap then exceeds its radius); the contact point is then the projection of the centre on
 //! that face's plane. In all cases `centre = contact_point + (radius - overlap) * normal`.
 
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{PI, TAU};
 
 use comminute_core::CoreError;
 use comminute_core::error::{in_range, positive};
@@ -395,18 +395,6 @@ impl LifterBar {
         let side_len = -td + (td * td - (a * a + hw * hw - r * r)).max(0.0).sqrt();
         BarGeom { a, hw, d, n_side, side_len, c: a + side_len * d.0, hf: hw + side_len * d.1 }
     }
-
-    /// Upper bound on the tangent of the bar's angular half-width seen from the axis, without
-    /// trigonometry.
-    #[inline]
-    fn tan_half_width_bound(&self, shell_radius_m: f64) -> f64 {
-        let a = shell_radius_m - self.height_m;
-        if self.face_angle_deg == 90.0 {
-            0.5 * self.top_width_m / a
-        } else {
-            (shell_radius_m * shell_radius_m - a * a).max(0.0).sqrt() / a
-        }
-    }
 }
 
 fn cot_deg(angle_deg: f64) -> f64 {
@@ -652,6 +640,47 @@ impl Drum {
     /// Appends the sphere's contacts with the drum's walls to `out` (not cleared); none when the
     /// drum has no analytic walls ([`Drum::without_walls`]).
     pub fn add_contacts(&self, p_lab: DVec3, radius: f64, pose: &DrumPose, out: &mut WallContacts) {
+        let r = self.radius_m;
+        self.add_contacts_with(p_lab, radius, pose, out, self.max_lifter_height(), |k| {
+            LifterFrame::new(&self.lifters[k], r)
+        });
+    }
+
+    /// The lifters' placements and geometries computed once, for many queries
+    /// ([`Drum::add_contacts_prepared`]).
+    pub(crate) fn prepare(&self) -> PreparedLifters {
+        let r = self.radius_m;
+        PreparedLifters {
+            frames: self.lifters.iter().map(|l| LifterFrame::new(l, r)).collect(),
+            max_height: self.max_lifter_height(),
+        }
+    }
+
+    /// [`Drum::add_contacts`] with the lifters prepared by [`Drum::prepare`] on this drum (the same
+    /// contacts, bit for bit, without the per-query trigonometry).
+    #[inline]
+    pub(crate) fn add_contacts_prepared(
+        &self,
+        p_lab: DVec3,
+        radius: f64,
+        pose: &DrumPose,
+        prepared: &PreparedLifters,
+        out: &mut WallContacts,
+    ) {
+        debug_assert_eq!(prepared.frames.len(), self.lifters.len());
+        self.add_contacts_with(p_lab, radius, pose, out, prepared.max_height, |k| prepared.frames[k]);
+    }
+
+    #[inline(always)]
+    fn add_contacts_with(
+        &self,
+        p_lab: DVec3,
+        radius: f64,
+        pose: &DrumPose,
+        out: &mut WallContacts,
+        max_lifter_height: f64,
+        frame: impl Fn(usize) -> LifterFrame,
+    ) {
         if !self.analytic_walls {
             return;
         }
@@ -682,29 +711,28 @@ impl Drum {
         // shell candidate (pushed after the bars, which may cover it)
         let mut shell = rxz > 0.0 && big_r - rxz < radius;
 
-        if !self.lifters.is_empty() && rxz + radius > big_r - self.max_lifter_height() {
-            let psi = p.z.atan2(p.x);
-            let ang_p = if radius < rxz { FRAC_PI_2 * radius / rxz } else { f64::INFINITY };
+        if !self.lifters.is_empty() && rxz + radius > big_r - max_lifter_height {
             for (k, l) in self.lifters.iter().enumerate() {
-                let bar = &l.bar;
-                if rxz + radius <= big_r - bar.height_m {
+                if rxz + radius <= big_r - l.bar.height_m {
                     continue;
                 }
-                let dphi = wrap_angle(psi - l.angle_rad);
-                if dphi.abs() > bar.tan_half_width_bound(big_r) + ang_p {
-                    continue;
-                }
-                let (sp, cp) = l.angle_rad.sin_cos();
-                let sr = p.x * cp + p.z * sp;
+                let f = frame(k);
+                let (sp, cp) = (f.sin, f.cos);
                 let st_signed = -p.x * sp + p.z * cp;
-                let sign = if st_signed < 0.0 { -1.0 } else { 1.0 };
                 let st = st_signed.abs();
-                let g = bar.geom(big_r);
+                let sr = p.x * cp + p.z * sp;
+                let g = &f.geom;
                 if shell && sr > 0.0 && st * g.c < g.hf * sr {
                     // the shell point under this bar's footprint is covered by the bar
                     shell = false;
                 }
-                if let Some(hit) = bar_closest(&g, sr, st)
+                // The bar lies within |s_t| <= reach_t: farther than the radius from that strip (with
+                // a margin far above rounding), the sphere cannot touch it.
+                if st > (f.reach_t + radius) * (1.0 + 1e-9) {
+                    continue;
+                }
+                let sign = if st_signed < 0.0 { -1.0 } else { 1.0 };
+                if let Some(hit) = bar_closest(g, sr, st)
                     && hit.dist < radius
                 {
                     let (nr, nt) = (hit.n.0, sign * hit.n.1);
@@ -732,6 +760,32 @@ impl Drum {
     fn max_lifter_height(&self) -> f64 {
         self.lifters.iter().fold(0.0, |m, l| f64::max(m, l.bar.height_m))
     }
+}
+
+/// A lifter's placement (sine and cosine of its angle) and its local geometry.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LifterFrame {
+    sin: f64,
+    cos: f64,
+    geom: BarGeom,
+    /// Largest |s_t| of the bar's cross-section (its top corners or its feet).
+    reach_t: f64,
+}
+
+impl LifterFrame {
+    #[inline]
+    fn new(l: &Lifter, shell_radius_m: f64) -> Self {
+        let (sin, cos) = l.angle_rad.sin_cos();
+        let geom = l.bar.geom(shell_radius_m);
+        Self { sin, cos, geom, reach_t: geom.hw.max(geom.hf) }
+    }
+}
+
+/// A drum's lifters prepared once for many contact queries (see [`Drum::prepare`]).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct PreparedLifters {
+    frames: Vec<LifterFrame>,
+    max_height: f64,
 }
 
 /// Wraps an angle into `[-pi, pi]`.
@@ -805,6 +859,7 @@ mod tests {
     use super::*;
     use glam::DMat3;
     use proptest::prelude::*;
+    use std::f64::consts::FRAC_PI_2;
 
     const R: f64 = 0.15;
     const L: f64 = 0.30;

@@ -17,7 +17,8 @@ use crate::events::{CollisionEvent, CollisionKind};
 use crate::mesh::{MESH_WALL_ID_BASE, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
 use crate::neighbor::{Pair, build_pairs};
 use crate::spectrum::angle_from_bottom;
-use crate::walls::{Drum, DrumPose, Plane, WALL_END_Y0, WALL_END_YL, WallContacts, axial_torque};
+use crate::team::Team;
+use crate::walls::{Drum, DrumPose, Plane, PreparedLifters, WALL_END_Y0, WALL_END_YL, WallContacts, axial_torque};
 
 /// Most simultaneous wall contacts tracked per particle.
 pub const MAX_WALL_CONTACTS: usize = 6;
@@ -85,27 +86,51 @@ pub(crate) struct WallSlot {
 
 pub(crate) const FREE: u32 = u32::MAX;
 
-/// What one ball-ball pair gives in a force evaluation.
-#[derive(Debug, Clone, Copy, Default)]
-struct PairOut {
+/// A ball-ball pair of a force evaluation with something for the sequential sum: it touches
+/// (forces), its exclusion was released, or it is an excluded pair still flagged active (its
+/// rolling torque of an earlier step is booked, as before).
+#[derive(Debug, Clone, Copy)]
+struct PairHit {
+    k: u32,
+    flags: u8,
     force_i: DVec3,
     torque_i: DVec3,
     torque_j: DVec3,
     e_n: f64,
     e_t: f64,
-    touching: bool,
-    /// The contact ended this step (its event is logged, and the contact closed, in the
-    /// sequential sum).
-    ended: bool,
-    /// An excluded pair separated: it interacts from now on.
-    released: bool,
     /// Power of the normal force on the approach while loading (W), for the breakage energy.
     load_w: f64,
 }
 
-/// What the walls give one particle in a force evaluation.
+impl PairHit {
+    /// A hit that carries only flags (no force).
+    fn flags_only(k: usize, flags: u8) -> Self {
+        Self {
+            k: k as u32,
+            flags,
+            force_i: DVec3::ZERO,
+            torque_i: DVec3::ZERO,
+            torque_j: DVec3::ZERO,
+            e_n: 0.0,
+            e_t: 0.0,
+            load_w: 0.0,
+        }
+    }
+}
+
+/// [`PairHit::flags`]: the pair touches and its forces are summed.
+const HIT_TOUCHING: u8 = 1;
+/// [`PairHit::flags`]: an excluded pair separated (it interacts from now on).
+const HIT_RELEASED: u8 = 2;
+/// [`PairHit::flags`]: the contact is active after the force evaluation (its rolling work is
+/// booked).
+const HIT_ACTIVE: u8 = 4;
+
+/// What the walls give one particle with at least one wall contact in a force evaluation.
 #[derive(Debug, Clone, Copy, Default)]
-struct WallOut {
+struct WallHit {
+    i: u32,
+    contacts: u32,
     force: DVec3,
     torque: DVec3,
     drum_torque: f64,
@@ -113,15 +138,73 @@ struct WallOut {
     wall_work: f64,
     e_n: f64,
     e_t: f64,
-    contacts: u32,
-    /// Slots whose contact ended this step (logged and freed in the sequential sum).
-    ended: u8,
-    /// Slots whose wall is no longer touched (freed in the sequential sum).
-    freed: u8,
-    angles: [f64; MAX_WALL_CONTACTS],
-    n_angles: u8,
     /// Loading power of the wall contacts (W), for the breakage energy.
     load_w: f64,
+}
+
+/// The output of one block of pairs or particles of a force evaluation (blocks are evaluated
+/// independently, by any thread, and summed in block order).
+#[derive(Debug, Clone, Default)]
+#[repr(align(128))] // blocks written by different threads share no cache line
+struct BlockOut {
+    pair_hits: Vec<PairHit>,
+    wall_hits: Vec<WallHit>,
+    /// Collisions that ended in this block, in pair (particle, slot) order.
+    events: Vec<CollisionEvent>,
+    /// Shell-histogram angles, in particle order.
+    angles: Vec<f64>,
+}
+
+/// Pairs per block of the force evaluation.
+const PAIR_BLOCK: usize = 192;
+/// Particles per block of the wall loop.
+const WALL_BLOCK: usize = 48;
+
+/// One block of work of a force evaluation.
+enum Job<'a> {
+    Pairs { k0: usize, contacts: &'a mut [Contact], out: &'a mut BlockOut },
+    Walls { i0: usize, slots: &'a mut [[WallSlot; MAX_WALL_CONTACTS]], busy: &'a mut [u8], out: &'a mut BlockOut },
+}
+
+/// The read-only inputs of the contact kernels.
+struct ForceCtx<'a> {
+    pos: &'a [DVec3],
+    vel: &'a [DVec3],
+    omega: &'a [DVec3],
+    vel_pred: &'a [DVec3],
+    omega_pred: &'a [DVec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    material: &'a [u32],
+    materials: &'a Option<MaterialTable>,
+    ball_ball: &'a PairParams,
+    ball_wall: &'a PairParams,
+    pairs: &'a [Pair],
+    drum: &'a Option<DrumState>,
+    pose: Option<DrumPose>,
+    lifters: &'a PreparedLifters,
+    planes: &'a [Plane],
+    meshes: &'a [MeshWall],
+    histogram: bool,
+    dt: f64,
+    t: f64,
+}
+
+/// The world's worker threads: not saved, not shared between clones (a clone starts its own
+/// when it first runs).
+#[derive(Default)]
+struct TeamSlot(Option<Team>);
+
+impl Clone for TeamSlot {
+    fn clone(&self) -> Self {
+        TeamSlot(None)
+    }
+}
+
+impl std::fmt::Debug for TeamSlot {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
 }
 
 impl Default for WallSlot {
@@ -263,12 +346,27 @@ pub struct World {
     /// Contact density of balls on the shell and lifters by angle from the bottom (per step),
     /// when enabled.
     pub shell_histogram: Option<crate::spectrum::AngularHistogram>,
+    /// Per-block outputs of the last force evaluation (pair blocks first, then wall blocks).
     #[serde(skip)]
-    pair_out: Vec<PairOut>,
+    block_out: Vec<BlockOut>,
+    /// Pair blocks in `block_out`.
     #[serde(skip)]
-    wall_out: Vec<WallOut>,
+    pair_blocks: usize,
+    /// Occupied wall slots of each particle (bit `s` for slot `s`), derived from `wall_slots`
+    /// (rebuilt with the neighbour list, and whenever its length is off).
     #[serde(skip)]
-    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    wall_busy: Vec<u8>,
+    /// The lifters of the drum, prepared for the contact queries of one force evaluation.
+    #[serde(skip)]
+    lifters: PreparedLifters,
+    /// Threads of the force loops (1: this thread only).
+    #[serde(skip)]
+    threads: usize,
+    #[serde(skip)]
+    team: TeamSlot,
+    /// `[h / m, h / I]` of each particle for the kicks of the current step.
+    #[serde(skip)]
+    kick: Vec<[f64; 2]>,
 }
 
 impl World {
@@ -306,9 +404,13 @@ impl World {
             rebuilds: 0,
             shell_histogram: None,
             breakage: None,
-            pair_out: Vec::new(),
-            wall_out: Vec::new(),
-            pool: None,
+            block_out: Vec::new(),
+            pair_blocks: 0,
+            wall_busy: Vec::new(),
+            lifters: PreparedLifters::default(),
+            threads: 1,
+            team: TeamSlot(None),
+            kick: Vec::new(),
         }
     }
 
@@ -483,40 +585,61 @@ impl World {
     }
 
     /// Sets the number of threads of the force computation (1 = this thread only). Results do
-    /// not depend on it: contacts are evaluated independently and summed in a fixed order.
+    /// not depend on it: contacts are evaluated independently and summed in a fixed order. The
+    /// extra threads are started here and live as long as the world; between steps of a run they
+    /// wait spinning (they sleep once the world has been idle for a few milliseconds).
     pub fn set_threads(&mut self, threads: usize) -> Result<()> {
-        self.pool = if threads <= 1 {
-            None
-        } else {
-            Some(std::sync::Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|e| DemError::Threads(format!("thread pool of {threads} threads: {e}")))?,
-            ))
-        };
+        let threads = threads.max(1);
+        self.team = TeamSlot(None);
+        self.threads = threads;
+        self.start_team()
+    }
+
+    fn start_team(&mut self) -> Result<()> {
+        let threads = self.threads.max(1);
+        if threads > 1 && self.team.0.as_ref().is_none_or(|t| t.threads() != threads) {
+            self.team =
+                TeamSlot(Some(Team::new(threads).map_err(|e| DemError::Threads(format!("{threads} threads: {e}")))?));
+        }
         Ok(())
     }
 
     /// Threads of the force computation.
     pub fn threads(&self) -> usize {
-        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+        self.threads.max(1)
     }
 
-    /// Forces, in parallel when the world has a thread pool (this runs inside it: see
-    /// [`World::run`]).
+    /// Forces, on the world's threads.
     fn compute_forces(&mut self) {
-        let parallel = self.pool.is_some();
-        self.forces(parallel);
+        self.forces();
     }
 
-    /// Gravity, ball-ball and ball-wall forces. Each contact is evaluated on its own (in
-    /// parallel when `parallel`), then the results are summed on the particles in pair order
-    /// and particle order, so that the outcome does not depend on the number of threads.
-    fn forces(&mut self, parallel: bool) {
+    /// The occupied-slot masks, from the wall slots.
+    fn rebuild_wall_busy(&mut self) {
+        self.wall_busy.clear();
+        self.wall_busy.extend(self.wall_slots.iter().map(|slots| {
+            slots.iter().enumerate().fold(0u8, |m, (k, s)| if s.wall_id != FREE { m | (1 << k) } else { m })
+        }));
+    }
+
+    /// Gravity, ball-ball and ball-wall forces. The pairs and the particles are cut into fixed
+    /// blocks, each evaluated on its own (by whichever thread takes it) into its own output;
+    /// the outputs are then summed on the particles in block order, i.e. in pair order and
+    /// particle order, so that the outcome does not depend on the number of threads.
+    fn forces(&mut self) {
         let n = self.len();
-        let dt = self.dt;
-        let t = self.time;
+        let (dt, t) = (self.dt, self.time);
+        if self.wall_busy.len() != n {
+            self.rebuild_wall_busy();
+        }
+        if let Some(ds) = &self.drum {
+            self.lifters = ds.drum.prepare();
+        }
+        let n_pairs = self.pairs.len();
+        let pair_blocks = n_pairs.div_ceil(PAIR_BLOCK);
+        let blocks = pair_blocks + n.div_ceil(WALL_BLOCK);
+        self.block_out.resize_with(blocks, BlockOut::default);
+        self.pair_blocks = pair_blocks;
         let World {
             pos,
             vel,
@@ -535,195 +658,86 @@ impl World {
             planes,
             meshes,
             wall_slots,
-            pair_out,
-            wall_out,
+            wall_busy,
+            block_out,
             shell_histogram,
+            lifters,
+            team,
             ..
         } = self;
-        let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
-            (&*pos, &*vel, &*omega, &*vel_pred, &*omega_pred, &*radius, &*mass);
-        let (ball_ball, ball_wall, drum, planes) = (&*ball_ball, &*ball_wall, &*drum, &*planes);
-        let meshes = &*meshes;
-        let (materials, material) = (&*materials, &*material);
-        // Ball-ball pairs.
-        let pair = |(&(i, j), c): (&Pair, &mut Contact)| -> PairOut {
-            let (iu, ju) = (i as usize, j as usize);
-            let d = pos[iu] - pos[ju];
-            let dist2 = d.length_squared();
-            let reach = radius[iu] + radius[ju];
-            if dist2 >= reach * reach {
-                c.tau_i = DVec3::ZERO;
-                c.tau_j = DVec3::ZERO;
-                return PairOut { ended: c.active, released: c.excluded, ..PairOut::default() };
-            }
-            if c.excluded {
-                return PairOut::default();
-            }
-            let dist = dist2.sqrt();
-            let nrm = d / dist;
-            let overlap = reach - dist;
-            let (ri, rj) = (radius[iu], radius[ju]);
-            let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
-            let v_rel = (vel[iu] + omega[iu].cross(-ai * nrm)) - (vel[ju] + omega[ju].cross(aj * nrm));
-            let v_pred =
-                (vel_pred[iu] + omega_pred[iu].cross(-ai * nrm)) - (vel_pred[ju] + omega_pred[ju].cross(aj * nrm));
-            if !c.active {
-                c.begin(t, -v_rel.dot(nrm));
-            }
-            let (mi, mj) = (mass[iu], mass[ju]);
-            let g = ContactGeometry {
-                overlap,
-                normal: nrm,
-                r_eff: ri * rj / (ri + rj),
-                m_eff: mi * mj / (mi + mj),
-                radius_i: ri,
-                radius_j: rj,
-                v_rel,
-                omega_i: omega[iu],
-                omega_j: omega[ju],
-            };
-            let params = pair_params(materials, ball_ball, material[iu], material[ju]);
-            let mut f = contact_force(&g, params, &mut c.history, dt);
-            end_of_step_powers(&mut f, nrm, v_rel, v_pred);
-            let approach = -v_pred.dot(nrm);
-            c.accumulate(&f, overlap, approach, dt);
-            c.tau_i = f.rolling_torque_i;
-            c.tau_j = f.rolling_torque_j;
-            PairOut {
-                force_i: f.force_i,
-                torque_i: f.torque_i,
-                torque_j: f.torque_j,
-                e_n: f.power_normal_w * dt,
-                e_t: f.power_tangential_w * dt,
-                touching: true,
-                ended: false,
-                released: false,
-                load_w: if approach > 0.0 { f.fn_total.max(0.0) * approach } else { 0.0 },
-            }
+        let ctx = ForceCtx {
+            pos,
+            vel,
+            omega,
+            vel_pred,
+            omega_pred,
+            radius,
+            mass,
+            material,
+            materials,
+            ball_ball,
+            ball_wall,
+            pairs,
+            drum,
+            pose: drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega)),
+            lifters,
+            planes,
+            meshes,
+            histogram: shell_histogram.is_some(),
+            dt,
+            t,
         };
-        // Walls, one particle at a time.
-        let histogram = shell_histogram.is_some();
-        // The drum's pose once per step (its sine and cosine), not once per particle.
-        let pose = drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega));
-        let wall = |contacts: &mut WallContacts, (i, slots): (usize, &mut [WallSlot; MAX_WALL_CONTACTS])| -> WallOut {
-            let mut out = WallOut::default();
-            let params = wall_params(materials, ball_wall, material[i]);
-            let couple = params.rolling == RollingModel::Liggghts;
-            contacts.clear();
-            if let (Some(ds), Some(pose)) = (drum, &pose) {
-                ds.drum.contacts_with_pose(pos[i], radius[i], pose, contacts);
+        {
+            let mut outs = block_out.iter_mut();
+            let mut jobs: Vec<std::sync::Mutex<Job<'_>>> = Vec::with_capacity(blocks);
+            for (b, contacts) in pair_contacts.chunks_mut(PAIR_BLOCK).enumerate() {
+                let out = outs.next().expect("a block output per block");
+                jobs.push(std::sync::Mutex::new(Job::Pairs { k0: b * PAIR_BLOCK, contacts, out }));
             }
-            for (pk, plane) in planes.iter().enumerate() {
-                plane.contacts(pos[i], radius[i], 1000 + pk as u32, contacts);
+            for (b, (slots, busy)) in
+                wall_slots.chunks_mut(WALL_BLOCK).zip(wall_busy.chunks_mut(WALL_BLOCK)).enumerate()
+            {
+                let out = outs.next().expect("a block output per block");
+                jobs.push(std::sync::Mutex::new(Job::Walls { i0: b * WALL_BLOCK, slots, busy, out }));
             }
-            if !meshes.is_empty() {
-                add_mesh_contacts(meshes, pos[i], radius[i], pose.as_ref(), t, contacts);
-            }
-            let mut seen = [false; MAX_WALL_CONTACTS];
-            for wc in contacts.iter() {
-                let slot = match slots.iter().position(|s| s.wall_id == wc.wall_id) {
-                    Some(s) => s,
-                    None => match slots.iter().position(|s| s.wall_id == FREE) {
-                        Some(s) => {
-                            slots[s].wall_id = wc.wall_id;
-                            slots[s].contact = Contact::default();
-                            s
+            match &team.0 {
+                Some(team) => {
+                    // Member 0 takes blocks from the front (the pairs), the others from the back
+                    // (the walls): each thread keeps the same blocks, and their contact state in
+                    // its cache, from step to step, and takes the other's when it is done.
+                    // `claimed`: blocks taken from the front (low half) and from the back.
+                    use std::sync::atomic::{AtomicU64, Ordering};
+                    let claimed = AtomicU64::new(0);
+                    let total = jobs.len() as u64;
+                    let ctx = &ctx;
+                    let jobs = &jobs;
+                    team.broadcast(&|who| {
+                        loop {
+                            let mut c = claimed.load(Ordering::Relaxed);
+                            let b = loop {
+                                let (front, back) = (c & 0xffff_ffff, c >> 32);
+                                if front + back >= total {
+                                    break None;
+                                }
+                                let (next, b) =
+                                    if who == 0 { (c + 1, front) } else { (c + (1 << 32), total - 1 - back) };
+                                match claimed.compare_exchange_weak(c, next, Ordering::Relaxed, Ordering::Relaxed) {
+                                    Ok(_) => break Some(b as usize),
+                                    Err(now) => c = now,
+                                }
+                            };
+                            let Some(b) = b else { break };
+                            let mut job = jobs[b].lock().unwrap_or_else(|e| e.into_inner());
+                            run_job(ctx, &mut job);
                         }
-                        None => continue,
-                    },
-                };
-                seen[slot] = true;
-                let ri = radius[i];
-                let nrm = wc.normal;
-                let a = ri - 0.5 * wc.overlap_m;
-                let v_rel = vel[i] + omega[i].cross(-a * nrm) - wc.wall_velocity;
-                let v_pred = vel_pred[i] + omega_pred[i].cross(-a * nrm) - wc.wall_velocity;
-                // The analytic drum's walls and the meshes turning with it.
-                let is_drum = wc.wall_id < 1000 || is_rotating_mesh_id(meshes, wc.wall_id, drum.is_some());
-                let wall_omega = match (drum, is_drum) {
-                    (Some(ds), true) => DVec3::new(0.0, ds.omega, 0.0),
-                    _ => DVec3::ZERO,
-                };
-                let c = &mut slots[slot].contact;
-                if !c.active {
-                    c.begin(t, -v_rel.dot(nrm));
+                    });
                 }
-                let g = ContactGeometry {
-                    overlap: wc.overlap_m,
-                    normal: nrm,
-                    r_eff: ri,
-                    m_eff: mass[i],
-                    radius_i: ri,
-                    radius_j: f64::INFINITY,
-                    v_rel,
-                    omega_i: omega[i],
-                    // LIGGGHTS' cdt takes omega_i itself at a wall; EDEM's torque uses omega_i
-                    // alone in any case. The power is recomputed below with the wall's rotation.
-                    omega_j: DVec3::ZERO,
-                };
-                let mut f = contact_force(&g, params, &mut c.history, dt);
-                // LIGGGHTS' couple: the shell takes the reaction and the dissipation is the power
-                // of the pair, -tau . (omega_i - Omega). EDEM: no reaction, -tau . omega_i.
-                end_of_step_powers(&mut f, nrm, v_rel, v_pred);
-                let approach = -v_pred.dot(nrm);
-                c.accumulate(&f, wc.overlap_m, approach, dt);
-                if approach > 0.0 {
-                    out.load_w += f.fn_total.max(0.0) * approach;
-                }
-                c.tau_i = f.rolling_torque_i;
-                c.tau_j = DVec3::ZERO;
-                c.wall_spin = if couple { wall_omega } else { DVec3::ZERO };
-                out.e_n += f.power_normal_w * dt;
-                out.e_t += f.power_tangential_w * dt;
-                out.contacts += 1;
-                out.force += f.force_i;
-                out.torque += f.torque_i;
-                if is_drum {
-                    // The wall feels -F at the contact point c_i - (R_i - delta/2) n and the
-                    // reaction of the rolling torque.
-                    out.drum_torque += axial_torque(pos[i] - a * nrm, -f.force_i) + f.rolling_torque_j.y;
-                    out.drum_torque_rolling += f.rolling_torque_j.y;
-                    out.wall_work += (f.force_i.dot(wc.wall_velocity) - f.rolling_torque_j.dot(wall_omega)) * dt;
-                    if histogram
-                        && wc.wall_id != WALL_END_Y0
-                        && wc.wall_id != WALL_END_YL
-                        && (wc.wall_id < MESH_WALL_ID_BASE || wc.normal.y.abs() < 0.5)
-                        && let Some(ds) = drum
-                        && (out.n_angles as usize) < MAX_WALL_CONTACTS
-                    {
-                        let p = wc.contact_point;
-                        out.angles[out.n_angles as usize] = angle_from_bottom([p.x, p.y, p.z], ds.omega.signum());
-                        out.n_angles += 1;
+                None => {
+                    for job in &mut jobs {
+                        run_job(&ctx, job.get_mut().unwrap_or_else(|e| e.into_inner()));
                     }
                 }
             }
-            for s in 0..MAX_WALL_CONTACTS {
-                if slots[s].wall_id != FREE && !seen[s] {
-                    out.freed |= 1 << s;
-                    if slots[s].contact.active {
-                        out.ended |= 1 << s;
-                    }
-                }
-            }
-            out
-        };
-        // The pair loop and the wall loop take similar times in a mill: with threads they run side
-        // by side (one hand-over per step; finer splitting costs more in thread wake-ups than it
-        // gains at a few hundred balls).
-        let mut do_pairs = || {
-            pair_out.clear();
-            pair_out.extend(pairs.iter().zip(pair_contacts.iter_mut()).map(pair));
-        };
-        let mut do_walls = || {
-            let mut scratch = WallContacts::default();
-            wall_out.clear();
-            wall_out.extend(wall_slots.iter_mut().enumerate().map(|x| wall(&mut scratch, x)));
-        };
-        if parallel {
-            rayon::join(do_pairs, do_walls);
-        } else {
-            do_pairs();
-            do_walls();
         }
         // Sums in a fixed order.
         for i in 0..n {
@@ -733,35 +747,32 @@ impl World {
         let (mut e_n, mut e_t) = (0.0, 0.0);
         let mut pair_contacts = 0u64;
         let mut breakage = self.breakage.take();
-        for (k, o) in self.pair_out.iter().enumerate() {
-            if o.released {
-                self.pair_contacts[k].excluded = false;
-                if let Some(b) = &mut breakage {
-                    b.excluded.remove(&self.pairs[k]);
-                }
-            }
-            if o.ended {
-                let (i, j) = self.pairs[k];
-                let c = &mut self.pair_contacts[k];
-                self.events.push(c.event(CollisionKind::BallBall, i, j, t));
-                c.active = false;
-            }
-            if o.touching {
-                let (iu, ju) = (self.pairs[k].0 as usize, self.pairs[k].1 as usize);
-                e_n += o.e_n;
-                e_t += o.e_t;
-                pair_contacts += 1;
-                self.force[iu] += o.force_i;
-                self.force[ju] -= o.force_i;
-                self.torque[iu] += o.torque_i;
-                self.torque[ju] += o.torque_j;
-                if o.load_w > 0.0
+        for out in &self.block_out[..pair_blocks] {
+            self.events.extend_from_slice(&out.events);
+            for o in &out.pair_hits {
+                let k = o.k as usize;
+                if o.flags & HIT_RELEASED != 0
                     && let Some(b) = &mut breakage
                 {
-                    let (mi, mj) = (self.material[iu] as usize, self.material[ju] as usize);
-                    let share = b.spec.share[mi][mj];
-                    b.receive(iu, share * o.load_w * dt);
-                    b.receive(ju, (1.0 - share) * o.load_w * dt);
+                    b.excluded.remove(&self.pairs[k]);
+                }
+                if o.flags & HIT_TOUCHING != 0 {
+                    let (iu, ju) = (self.pairs[k].0 as usize, self.pairs[k].1 as usize);
+                    e_n += o.e_n;
+                    e_t += o.e_t;
+                    pair_contacts += 1;
+                    self.force[iu] += o.force_i;
+                    self.force[ju] -= o.force_i;
+                    self.torque[iu] += o.torque_i;
+                    self.torque[ju] += o.torque_j;
+                    if o.load_w > 0.0
+                        && let Some(b) = &mut breakage
+                    {
+                        let (mi, mj) = (self.material[iu] as usize, self.material[ju] as usize);
+                        let share = b.spec.share[mi][mj];
+                        b.receive(iu, share * o.load_w * dt);
+                        b.receive(ju, (1.0 - share) * o.load_w * dt);
+                    }
                 }
             }
         }
@@ -769,34 +780,27 @@ impl World {
         let mut drum_torque_rolling = 0.0;
         let mut wall_work = 0.0;
         let mut wall_contacts = 0u64;
-        for (i, o) in self.wall_out.iter().enumerate() {
-            drum_torque_rolling += o.drum_torque_rolling;
-            self.force[i] += o.force;
-            self.torque[i] += o.torque;
-            e_n += o.e_n;
-            e_t += o.e_t;
-            drum_torque += o.drum_torque;
-            wall_work += o.wall_work;
-            wall_contacts += u64::from(o.contacts);
-            if o.load_w > 0.0
-                && let Some(b) = &mut breakage
-            {
-                let share = b.spec.wall_share[self.material[i] as usize];
-                b.receive(i, share * o.load_w * dt);
-            }
-            if o.freed != 0 {
-                let slots = &mut self.wall_slots[i];
-                for (sl, slot) in slots.iter_mut().enumerate() {
-                    if o.ended & (1 << sl) != 0 {
-                        self.events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
-                    }
-                    if o.freed & (1 << sl) != 0 {
-                        *slot = WallSlot::default();
-                    }
+        for out in &self.block_out[pair_blocks..blocks] {
+            for o in &out.wall_hits {
+                let i = o.i as usize;
+                drum_torque_rolling += o.drum_torque_rolling;
+                self.force[i] += o.force;
+                self.torque[i] += o.torque;
+                e_n += o.e_n;
+                e_t += o.e_t;
+                drum_torque += o.drum_torque;
+                wall_work += o.wall_work;
+                wall_contacts += u64::from(o.contacts);
+                if o.load_w > 0.0
+                    && let Some(b) = &mut breakage
+                {
+                    let share = b.spec.wall_share[self.material[i] as usize];
+                    b.receive(i, share * o.load_w * dt);
                 }
             }
+            self.events.extend_from_slice(&out.events);
             if let Some(h) = &mut self.shell_histogram {
-                for &a in &o.angles[..o.n_angles as usize] {
+                for &a in &out.angles {
                     h.add(a, 1.0);
                 }
             }
@@ -822,8 +826,8 @@ impl World {
         self.run(1)
     }
 
-    /// Advances `n` steps (inside the world's thread pool, when it has one: entering the pool
-    /// costs a hand-over between threads, so advance many steps per call).
+    /// Advances `n` steps (on the world's threads, see [`World::set_threads`]; they wake up at
+    /// the first step of a call when the world has been idle, so advance many steps per call).
     pub fn run(&mut self, n: u64) -> Result<()> {
         self.sync_breakage()?;
         if let Some(t) = &self.materials
@@ -834,10 +838,8 @@ impl World {
                 t.n
             ))));
         }
-        match self.pool.clone() {
-            Some(pool) => pool.install(|| self.run_here(n)),
-            None => self.run_here(n),
-        }
+        self.start_team()?;
+        self.run_here(n)
     }
 
     fn run_here(&mut self, n: u64) -> Result<()> {
@@ -849,7 +851,6 @@ impl World {
 
     fn step_here(&mut self) -> Result<()> {
         let h = 0.5 * self.dt;
-        let n = self.len();
         if self.steps == 0 && self.ref_pos.is_empty() {
             self.vel_pred.copy_from_slice(&self.vel);
             self.omega_pred.copy_from_slice(&self.omega);
@@ -858,10 +859,18 @@ impl World {
             self.reset_totals();
             self.events.clear();
         }
-        for i in 0..n {
-            self.vel[i] += self.force[i] * (h / self.mass[i]);
-            self.omega[i] += self.torque[i] * (h / self.inertia[i]);
-            self.pos[i] += self.vel[i] * self.dt;
+        self.update_kicks(h);
+        let dt = self.dt;
+        for (((v, w), x), (f, (tq, k))) in self
+            .vel
+            .iter_mut()
+            .zip(self.omega.iter_mut())
+            .zip(self.pos.iter_mut())
+            .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
+        {
+            *v += *f * k[0];
+            *w += *tq * k[1];
+            *x += *v * dt;
         }
         if let Some(d) = &mut self.drum {
             d.theta += d.omega * self.dt;
@@ -870,19 +879,30 @@ impl World {
         self.steps += 1;
         if self.breakage.as_ref().is_some_and(|b| !b.pending.is_empty()) {
             self.apply_breakage()?;
+            self.update_kicks(h);
         }
-        let n = self.len();
         self.ensure_neighbours();
         // End-of-step velocities predicted with the previous forces, for the energy accounting
         // (the forces themselves use the half-step velocities, as LIGGGHTS' nve/sphere does).
-        for i in 0..n {
-            self.vel_pred[i] = self.vel[i] + self.force[i] * (h / self.mass[i]);
-            self.omega_pred[i] = self.omega[i] + self.torque[i] * (h / self.inertia[i]);
+        for (((vp, wp), (v, w)), (f, (tq, k))) in self
+            .vel_pred
+            .iter_mut()
+            .zip(self.omega_pred.iter_mut())
+            .zip(self.vel.iter().zip(&self.omega))
+            .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
+        {
+            *vp = *v + *f * k[0];
+            *wp = *w + *tq * k[1];
         }
         self.compute_forces();
-        for i in 0..n {
-            self.vel[i] += self.force[i] * (h / self.mass[i]);
-            self.omega[i] += self.torque[i] * (h / self.inertia[i]);
+        for ((v, w), (f, (tq, k))) in self
+            .vel
+            .iter_mut()
+            .zip(self.omega.iter_mut())
+            .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
+        {
+            *v += *f * k[0];
+            *w += *tq * k[1];
         }
         self.book_rolling_work();
         if self.steps.is_multiple_of(256) {
@@ -891,22 +911,35 @@ impl World {
         Ok(())
     }
 
+    /// The half-kick factors `h / m` and `h / I` of every particle (the same divisions as in
+    /// each kick, once per step).
+    fn update_kicks(&mut self, h: f64) {
+        self.kick.clear();
+        self.kick.extend(self.mass.iter().zip(&self.inertia).map(|(&m, &j)| [h / m, h / j]));
+    }
+
     /// Books the work of this step's rolling torques at the end-of-step spins: the kinetic
     /// energy a torque removes over the two half kicks it acts in is `tau . omega(n+1) dt`. With
     /// the half-step spin instead, a constant torque whose relative spin flips sign from step to
     /// step (neighbours spinning alike) would be booked `|tau| |w|` per step that it never takes.
     fn book_rolling_work(&mut self) {
+        // The contacts active after the force evaluation are those of the hits of its blocks: the
+        // touching pairs and the particles with wall contacts (in pair order, then particle order).
         let dt = self.dt;
         let mut e = 0.0;
-        for (k, &(i, j)) in self.pairs.iter().enumerate() {
-            let c = &self.pair_contacts[k];
-            if c.active {
+        for out in &self.block_out[..self.pair_blocks] {
+            for o in out.pair_hits.iter().filter(|o| o.flags & HIT_ACTIVE != 0) {
+                let (i, j) = self.pairs[o.k as usize];
+                let c = &self.pair_contacts[o.k as usize];
                 e -= c.tau_i.dot(self.omega[i as usize]) + c.tau_j.dot(self.omega[j as usize]);
             }
         }
-        for (i, slots) in self.wall_slots.iter().enumerate() {
-            for s in slots.iter().filter(|s| s.wall_id != FREE && s.contact.active) {
-                e -= s.contact.tau_i.dot(self.omega[i] - s.contact.wall_spin);
+        for out in &self.block_out[self.pair_blocks..] {
+            for o in &out.wall_hits {
+                let i = o.i as usize;
+                for s in self.wall_slots[i].iter().filter(|s| s.wall_id != FREE && s.contact.active) {
+                    e -= s.contact.tau_i.dot(self.omega[i] - s.contact.wall_spin);
+                }
             }
         }
         self.totals.e_rolling += e * dt;
@@ -924,6 +957,222 @@ impl World {
             }
         }
         Ok(())
+    }
+}
+
+/// Evaluates one block of a force evaluation into its output.
+fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
+    match job {
+        Job::Pairs { k0, contacts, out } => pair_block(ctx, *k0, contacts, out),
+        Job::Walls { i0, slots, busy, out } => wall_block(ctx, *i0, slots, busy, out),
+    }
+}
+
+/// The ball-ball pairs `k0..k0 + contacts.len()`.
+fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut BlockOut) {
+    out.pair_hits.clear();
+    out.events.clear();
+    let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
+    let pairs = &ctx.pairs[k0..k0 + contacts.len()];
+    for (m, (&(i, j), c)) in pairs.iter().zip(contacts.iter_mut()).enumerate() {
+        let (iu, ju) = (i as usize, j as usize);
+        let d = pos[iu] - pos[ju];
+        let dist2 = d.length_squared();
+        let reach = radius[iu] + radius[ju];
+        if dist2 >= reach * reach {
+            // Apart: most pairs of the list. Only a contact that ends or an exclusion to release
+            // needs anything.
+            if c.active | c.excluded {
+                if c.active {
+                    c.tau_i = DVec3::ZERO;
+                    c.tau_j = DVec3::ZERO;
+                    out.events.push(c.event(CollisionKind::BallBall, i, j, t));
+                    c.active = false;
+                }
+                if c.excluded {
+                    c.excluded = false;
+                    out.pair_hits.push(PairHit::flags_only(k0 + m, HIT_RELEASED));
+                }
+            }
+            continue;
+        }
+        if c.excluded {
+            if c.active {
+                out.pair_hits.push(PairHit::flags_only(k0 + m, HIT_ACTIVE));
+            }
+            continue;
+        }
+        let (vel, omega, vel_pred, omega_pred, mass) = (ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.mass);
+        let dist = dist2.sqrt();
+        let nrm = d / dist;
+        let overlap = reach - dist;
+        let (ri, rj) = (radius[iu], radius[ju]);
+        let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
+        let v_rel = (vel[iu] + omega[iu].cross(-ai * nrm)) - (vel[ju] + omega[ju].cross(aj * nrm));
+        let v_pred = (vel_pred[iu] + omega_pred[iu].cross(-ai * nrm)) - (vel_pred[ju] + omega_pred[ju].cross(aj * nrm));
+        if !c.active {
+            c.begin(t, -v_rel.dot(nrm));
+        }
+        let (mi, mj) = (mass[iu], mass[ju]);
+        let g = ContactGeometry {
+            overlap,
+            normal: nrm,
+            r_eff: ri * rj / (ri + rj),
+            m_eff: mi * mj / (mi + mj),
+            radius_i: ri,
+            radius_j: rj,
+            v_rel,
+            omega_i: omega[iu],
+            omega_j: omega[ju],
+        };
+        let params = pair_params(ctx.materials, ctx.ball_ball, ctx.material[iu], ctx.material[ju]);
+        let mut f = contact_force(&g, params, &mut c.history, dt);
+        end_of_step_powers(&mut f, nrm, v_rel, v_pred);
+        let approach = -v_pred.dot(nrm);
+        c.accumulate(&f, overlap, approach, dt);
+        c.tau_i = f.rolling_torque_i;
+        c.tau_j = f.rolling_torque_j;
+        out.pair_hits.push(PairHit {
+            k: (k0 + m) as u32,
+            flags: HIT_TOUCHING | HIT_ACTIVE,
+            force_i: f.force_i,
+            torque_i: f.torque_i,
+            torque_j: f.torque_j,
+            e_n: f.power_normal_w * dt,
+            e_t: f.power_tangential_w * dt,
+            load_w: if approach > 0.0 { f.fn_total.max(0.0) * approach } else { 0.0 },
+        });
+    }
+}
+
+/// The wall contacts of the particles `i0..i0 + slots.len()`.
+fn wall_block(
+    ctx: &ForceCtx<'_>,
+    i0: usize,
+    slots: &mut [[WallSlot; MAX_WALL_CONTACTS]],
+    busy: &mut [u8],
+    out: &mut BlockOut,
+) {
+    out.wall_hits.clear();
+    out.events.clear();
+    out.angles.clear();
+    let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
+        (ctx.pos, ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.radius, ctx.mass);
+    let (drum, meshes, dt, t) = (ctx.drum, ctx.meshes, ctx.dt, ctx.t);
+    let mut contacts = WallContacts::default();
+    for (m, (slots, busy)) in slots.iter_mut().zip(busy.iter_mut()).enumerate() {
+        let i = i0 + m;
+        contacts.clear();
+        if let (Some(ds), Some(pose)) = (drum, &ctx.pose) {
+            ds.drum.add_contacts_prepared(pos[i], radius[i], pose, ctx.lifters, &mut contacts);
+        }
+        for (pk, plane) in ctx.planes.iter().enumerate() {
+            plane.contacts(pos[i], radius[i], 1000 + pk as u32, &mut contacts);
+        }
+        if !meshes.is_empty() {
+            add_mesh_contacts(meshes, pos[i], radius[i], ctx.pose.as_ref(), t, &mut contacts);
+        }
+        if contacts.is_empty() && *busy == 0 {
+            // Away from every wall, as in the previous step: nothing to do.
+            continue;
+        }
+        let mut o = WallHit { i: i as u32, ..WallHit::default() };
+        let params = wall_params(ctx.materials, ctx.ball_wall, ctx.material[i]);
+        let couple = params.rolling == RollingModel::Liggghts;
+        let mut n_angles = 0usize;
+        let mut seen = 0u8;
+        for wc in contacts.iter() {
+            let slot = match slots.iter().position(|s| s.wall_id == wc.wall_id) {
+                Some(s) => s,
+                None => match slots.iter().position(|s| s.wall_id == FREE) {
+                    Some(s) => {
+                        slots[s].wall_id = wc.wall_id;
+                        slots[s].contact = Contact::default();
+                        s
+                    }
+                    None => continue,
+                },
+            };
+            seen |= 1 << slot;
+            let ri = radius[i];
+            let nrm = wc.normal;
+            let a = ri - 0.5 * wc.overlap_m;
+            let v_rel = vel[i] + omega[i].cross(-a * nrm) - wc.wall_velocity;
+            let v_pred = vel_pred[i] + omega_pred[i].cross(-a * nrm) - wc.wall_velocity;
+            // The analytic drum's walls and the meshes turning with it.
+            let is_drum = wc.wall_id < 1000 || is_rotating_mesh_id(meshes, wc.wall_id, drum.is_some());
+            let wall_omega = match (drum, is_drum) {
+                (Some(ds), true) => DVec3::new(0.0, ds.omega, 0.0),
+                _ => DVec3::ZERO,
+            };
+            let c = &mut slots[slot].contact;
+            if !c.active {
+                c.begin(t, -v_rel.dot(nrm));
+            }
+            let g = ContactGeometry {
+                overlap: wc.overlap_m,
+                normal: nrm,
+                r_eff: ri,
+                m_eff: mass[i],
+                radius_i: ri,
+                radius_j: f64::INFINITY,
+                v_rel,
+                omega_i: omega[i],
+                // LIGGGHTS' cdt takes omega_i itself at a wall; EDEM's torque uses omega_i
+                // alone in any case. The power is recomputed below with the wall's rotation.
+                omega_j: DVec3::ZERO,
+            };
+            let mut f = contact_force(&g, params, &mut c.history, dt);
+            // LIGGGHTS' couple: the shell takes the reaction and the dissipation is the power
+            // of the pair, -tau . (omega_i - Omega). EDEM: no reaction, -tau . omega_i.
+            end_of_step_powers(&mut f, nrm, v_rel, v_pred);
+            let approach = -v_pred.dot(nrm);
+            c.accumulate(&f, wc.overlap_m, approach, dt);
+            if approach > 0.0 {
+                o.load_w += f.fn_total.max(0.0) * approach;
+            }
+            c.tau_i = f.rolling_torque_i;
+            c.tau_j = DVec3::ZERO;
+            c.wall_spin = if couple { wall_omega } else { DVec3::ZERO };
+            o.e_n += f.power_normal_w * dt;
+            o.e_t += f.power_tangential_w * dt;
+            o.contacts += 1;
+            o.force += f.force_i;
+            o.torque += f.torque_i;
+            if is_drum {
+                // The wall feels -F at the contact point c_i - (R_i - delta/2) n and the
+                // reaction of the rolling torque.
+                o.drum_torque += axial_torque(pos[i] - a * nrm, -f.force_i) + f.rolling_torque_j.y;
+                o.drum_torque_rolling += f.rolling_torque_j.y;
+                o.wall_work += (f.force_i.dot(wc.wall_velocity) - f.rolling_torque_j.dot(wall_omega)) * dt;
+                if ctx.histogram
+                    && wc.wall_id != WALL_END_Y0
+                    && wc.wall_id != WALL_END_YL
+                    && (wc.wall_id < MESH_WALL_ID_BASE || wc.normal.y.abs() < 0.5)
+                    && let Some(ds) = drum
+                    && n_angles < MAX_WALL_CONTACTS
+                {
+                    let p = wc.contact_point;
+                    out.angles.push(angle_from_bottom([p.x, p.y, p.z], ds.omega.signum()));
+                    n_angles += 1;
+                }
+            }
+        }
+        // Slots whose wall is no longer touched: their contacts end (logged) and they are freed.
+        for (s, slot) in slots.iter_mut().enumerate() {
+            if slot.wall_id != FREE && seen & (1 << s) == 0 {
+                if slot.contact.active {
+                    out.events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
+                }
+                *slot = WallSlot::default();
+            }
+        }
+        if *busy != seen {
+            *busy = seen;
+        }
+        if o.contacts > 0 {
+            out.wall_hits.push(o);
+        }
     }
 }
 
