@@ -337,3 +337,10 @@ fn dem_mill_runs_on_the_reference_stl_drum() {
     let e = fails(&["dem", "run", cfg.to_str().unwrap()]);
     assert!(e.contains("scale"), "{e}");
 }
+
+#[test]
+fn a_missing_file_is_reported_once() {
+    let e = fails(&["dem", "run", "/nonexistent/mill.toml"]);
+    assert!(e.contains("/nonexistent/mill.toml"), "{e}");
+    assert_eq!(e.matches("os error").count(), 1, "{e}");
+}

@@ -8,7 +8,7 @@ use crate::error::IoError;
 /// Writes `contents` to `path` atomically: a reader sees either the old file or the complete
 /// new one, never a partial write, and an interrupted run leaves only a `.tmp` file behind.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), IoError> {
-    let io_err = |source| IoError::Io { path: path.to_path_buf(), source };
+    let io_err = |error| IoError::Io { path: path.to_path_buf(), error };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| io_err(std::io::Error::other("not a file path")))?;
     let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));

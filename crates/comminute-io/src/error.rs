@@ -7,13 +7,14 @@ use thiserror::Error;
 /// A file could not be read, parsed or written.
 #[derive(Debug, Error)]
 pub enum IoError {
-    /// Operating-system error on a file.
-    #[error("{path}: {source}")]
+    /// Operating-system error on a file. The OS error is part of the message and deliberately
+    /// not an error `source`, so that an error chain (`{:#}`) does not print it twice.
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// Malformed CSV structure (e.g. a row with the wrong number of fields).
     #[error("{path}, line {line}: {message}")]

@@ -150,7 +150,7 @@ pub fn parse_materials(path: &Path, text: &str) -> Result<Vec<Material>, IoError
 
 /// Reads the materials of a TOML file.
 pub fn read_materials(path: &Path) -> Result<Vec<Material>, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|source| IoError::Io { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })?;
     parse_materials(path, &text)
 }
 

@@ -227,7 +227,7 @@ pub fn parse_toml<T: for<'de> Deserialize<'de>>(path: &Path, text: &str) -> Resu
 
 /// Reads a file to a string with the path in errors.
 pub fn read_text(path: &Path) -> Result<String, IoError> {
-    std::fs::read_to_string(path).map_err(|source| IoError::Io { path: path.to_path_buf(), source })
+    std::fs::read_to_string(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })
 }
 
 /// Checks the `version` key.

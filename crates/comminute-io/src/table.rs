@@ -16,7 +16,7 @@ pub struct Table {
 impl Table {
     /// Reads and checks the structure of a CSV file (header on the first non-comment line).
     pub fn read(path: &Path) -> Result<Self, IoError> {
-        let text = std::fs::read_to_string(path).map_err(|source| IoError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })?;
         Self::parse(path, &text)
     }
 
