@@ -473,10 +473,8 @@ impl MillSpec {
         let diameters: Vec<f64> = counts.iter().map(|c| c.diameter_m).collect();
         let n = order.len();
         let lifter_h = self.insertion_inset_m();
-        let mut sites = self.lattice_sites();
+        let sites = self.lattice_sites();
         let placed: Vec<(DVec3, usize)> = if sites.len() >= n {
-            // Lowest sites first; ties broken by x then y so the order is deterministic.
-            sites.sort_by(|a, b| a.z.total_cmp(&b.z).then(a.x.total_cmp(&b.x)).then(a.y.total_cmp(&b.y)));
             sites.into_iter().zip(order.iter().copied()).collect()
         } else {
             self.dense_packing(&order, &diameters, lifter_h).ok_or_else(|| {
@@ -530,30 +528,11 @@ impl MillSpec {
         }
     }
 
-    /// The sites of the insertion lattice (spacing `1.05 d_max`), unsorted.
+    /// The sites of the insertion lattice for the largest ball, lowest first.
     fn lattice_sites(&self) -> Vec<DVec3> {
         let d = self.largest_ball_m();
-        let r = 0.5 * d;
-        let rmax = 0.5 * self.diameter_m - r - self.insertion_inset_m() - 0.1 * d;
-        let s = 1.05 * d;
-        let mut sites = Vec::new();
-        let m = (rmax / s).ceil() as i64;
-        let ny = ((self.length_m - d) / s).floor() as i64 + 1;
-        for iz in -m..=m {
-            for ix in -m..=m {
-                let (x, z) = (ix as f64 * s, iz as f64 * s);
-                if x * x + z * z > rmax * rmax {
-                    continue;
-                }
-                for iy in 0..ny {
-                    let y = r + 0.02 * d + iy as f64 * s;
-                    if y + r < self.length_m {
-                        sites.push(DVec3::new(x, y, z));
-                    }
-                }
-            }
-        }
-        sites
+        let rmax = 0.5 * self.diameter_m - 0.5 * d - self.insertion_inset_m() - 0.1 * d;
+        insertion_lattice(rmax, self.length_m, d)
     }
 
     /// Balls of the sizes `order` (indices into `diameters`), one by one at the lowest free
@@ -891,6 +870,33 @@ pub fn run_mill_from(
             world: w,
         },
     })
+}
+
+/// Sites of a cubic lattice of spacing `1.05 d` for spheres of diameter `d` in a drum of length
+/// `length_m` along +y: centres within `r_max` of the axis and the sphere inside `0 < y < L`,
+/// lowest first (ties broken by x then y, so the order is deterministic).
+pub(crate) fn insertion_lattice(r_max: f64, length_m: f64, d: f64) -> Vec<DVec3> {
+    let r = 0.5 * d;
+    let s = 1.05 * d;
+    let mut sites = Vec::new();
+    let m = (r_max / s).ceil() as i64;
+    let ny = ((length_m - d) / s).floor() as i64 + 1;
+    for iz in -m..=m {
+        for ix in -m..=m {
+            let (x, z) = (ix as f64 * s, iz as f64 * s);
+            if x * x + z * z > r_max * r_max {
+                continue;
+            }
+            for iy in 0..ny {
+                let y = r + 0.02 * d + iy as f64 * s;
+                if y + r < length_m {
+                    sites.push(DVec3::new(x, y, z));
+                }
+            }
+        }
+    }
+    sites.sort_by(|a, b| a.z.total_cmp(&b.z).then(a.x.total_cmp(&b.x)).then(a.y.total_cmp(&b.y)));
+    sites
 }
 
 #[cfg(test)]

@@ -203,29 +203,12 @@ impl OreMillSpec {
         // sites that would touch a ball: the lowest free sites are filled first, so the ore
         // starts in the ball bed's voids and above it.
         let d_max = feed[0];
-        let s = 1.05 * d_max;
         let r_in = 0.5 * m.diameter_m - r_ball - 0.5 * d_max;
         let clear = r_ball + 0.5 * d_max + 0.02 * d_max;
-        let mut sites = Vec::new();
-        let k = (r_in / s).ceil() as i64;
-        let ny = ((m.length_m - d_max) / s).floor() as i64 + 1;
-        for iz in -k..=k {
-            for ix in -k..=k {
-                let (x, z) = (ix as f64 * s, iz as f64 * s);
-                if x * x + z * z > r_in * r_in {
-                    continue;
-                }
-                for iy in 0..ny {
-                    let y = 0.5 * d_max + 0.02 * d_max + iy as f64 * s;
-                    let p = DVec3::new(x, y, z);
-                    if y + 0.5 * d_max < m.length_m
-                        && w.pos[..n_balls].iter().all(|b| b.distance_squared(p) > clear * clear)
-                    {
-                        sites.push(p);
-                    }
-                }
-            }
-        }
+        let sites: Vec<DVec3> = crate::mill::insertion_lattice(r_in, m.length_m, d_max)
+            .into_iter()
+            .filter(|p| w.pos[..n_balls].iter().all(|b| b.distance_squared(*p) > clear * clear))
+            .collect();
         if sites.len() < feed.len() {
             return Err(DemError::Insertion(format!(
                 "{} ore particles do not fit between and above the balls ({} sites): lower the powder filling",
@@ -233,7 +216,6 @@ impl OreMillSpec {
                 sites.len()
             )));
         }
-        sites.sort_by(|a, b| a.z.total_cmp(&b.z).then(a.x.total_cmp(&b.x)).then(a.y.total_cmp(&b.y)));
         for (p, &d) in sites.into_iter().zip(&feed) {
             w.add_sphere(p, DVec3::ZERO, 0.5 * d, c.elastic.density_kg_m3, 1);
         }
@@ -273,7 +255,8 @@ pub fn run_ore_mill_observed(
 ) -> Result<OreMillResult> {
     let (mut w, n_balls, n_feed) = spec.build()?;
     observer(&w)?;
-    let ore_mass = w.ore_product(&spec.sieves_m)?.particle_mass_kg;
+    let feed = w.ore_product(&spec.sieves_m)?;
+    let ore_mass = feed.particle_mass_kg;
     let dt = w.dt;
     // Whole steps covering the grind (a time that is a whole number of steps up to rounding
     // gives exactly that number); sample k at the step nearest to k intervals, the last at the end.
@@ -289,7 +272,7 @@ pub fn run_ore_mill_observed(
     marks.push(total_steps);
     let mut samples = vec![OreMillSample {
         time_s: 0.0,
-        product: w.ore_product(&spec.sieves_m)?,
+        product: feed,
         particles: w.len(),
         breakage_events: 0,
         particle_steps_per_s: 0.0,
