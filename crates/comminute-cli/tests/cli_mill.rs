@@ -3,34 +3,11 @@
 //! 20 mm balls, J = 0.2: 51 balls) keeps them fast.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_comminute"))
-        .args(args)
-        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."))
-        .output()
-        .expect("binary runs")
-}
-
-fn ok_json(args: &[&str]) -> Value {
-    let mut a = args.to_vec();
-    a.push("--json");
-    let out = run(&a);
-    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).expect("one JSON object")
-}
-
-fn fails(args: &[&str]) -> String {
-    let out = run(args);
-    assert!(!out.status.success(), "{args:?} should fail");
-    assert!(out.stdout.is_empty(), "no partial output on failure");
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!err.contains("panicked"), "{err}");
-    err
-}
+mod common;
+use common::{fails, ok_json};
 
 /// `dem mill` of the small mill with six 60-degree lifters, measuring `revs` revolutions.
 fn small_mill(revs: &str) -> Vec<String> {
@@ -343,4 +320,22 @@ fn a_missing_file_is_reported_once() {
     let e = fails(&["dem", "run", "/nonexistent/mill.toml"]);
     assert!(e.contains("/nonexistent/mill.toml"), "{e}");
     assert_eq!(e.matches("os error").count(), 1, "{e}");
+}
+
+#[test]
+fn dem_mill_periodic_along_the_axis() {
+    let v = ok_json(&strs(&args(&small_mill("0.05"), &["--periodic"])));
+    assert_eq!(v["mill"]["periodic"], true);
+    assert_eq!(v["n_balls"], 51);
+    assert!(v["power_torque_w"].as_f64().unwrap() > 0.0);
+    let closed = ok_json(&strs(&small_mill("0.05")));
+    assert!(closed["mill"].get("periodic").is_none());
+    let e = fails(&strs(&args(&small_mill("0.05"), &["--periodic", "--drum-stl", "no-such.stl"])));
+    assert!(e.contains("--periodic") && e.contains("analytic drum"), "{e}");
+    // Too short a slice for the balls.
+    let mut short = small_mill("0.05");
+    let k = short.iter().position(|a| a == "0.1").unwrap();
+    short[k] = "0.04".into();
+    let e = fails(&strs(&args(&short, &["--periodic"])));
+    assert!(e.contains("too short"), "{e}");
 }

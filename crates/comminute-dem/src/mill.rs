@@ -162,6 +162,11 @@ pub struct MillSpec {
     /// analytic drum of `liner`. The mesh is parsed by the caller (e.g.
     /// [`TriMesh::from_stl_bytes`]); the library reads no file.
     pub drum_mesh: Option<TriMesh>,
+    /// Periodic along the axis: the analytic drum has no end plates and the world is a slice
+    /// `length_m` long of an endless mill (no end-wall effects; see [`World::period_y`]). The
+    /// ball count is still that of the slice's volume (M-38). Not with a `drum_mesh`, and the
+    /// slice must be longer than about 2.2 ball diameters.
+    pub periodic: bool,
     /// Ball material.
     pub ball: ElasticMaterial,
     /// Shell (and lifter, end plate) material.
@@ -200,6 +205,7 @@ impl Default for MillSpec {
             ball_sizes: Vec::new(),
             liner: Liner::SquareLifters { count: 8, height_m: 0.010, width_m: 0.010 },
             drum_mesh: None,
+            periodic: false,
             ball: ElasticMaterial::ct13_steel(),
             wall: ElasticMaterial::ct13_steel(),
             restitution: 0.35,
@@ -414,10 +420,11 @@ impl MillSpec {
     /// [`MillSpec::drum_mesh`], [`MillSpec::build`] uses the smooth drum of the same size
     /// without walls instead (see there).
     pub fn drum(&self) -> Result<Drum> {
-        match self.liner.bars() {
+        let drum = match self.liner.bars() {
             None => Drum::smooth(self.diameter_m, self.length_m),
             Some((count, bar)) => Drum::with_lifters(self.diameter_m, self.length_m, count, bar),
-        }
+        }?;
+        Ok(drum.periodic(self.periodic))
     }
 
     /// The world with the balls inserted in the lower part of the still drum, without overlap.
@@ -461,6 +468,13 @@ impl MillSpec {
         w.set_threads(self.threads)?;
         match &self.drum_mesh {
             None => w.drum = Some(DrumState { drum: self.drum()?, theta: 0.0, omega: 0.0 }),
+            Some(_) if self.periodic => {
+                return Err(invalid(
+                    "a periodic mill cannot have an STL drum (the mesh's open ends are edges, not a continuing \
+                     shell): use the analytic drum"
+                        .into(),
+                ));
+            }
             Some(mesh) => {
                 self.check_drum_mesh(mesh)?;
                 let drum = Drum::smooth(self.diameter_m, self.length_m)?.without_walls();
@@ -635,7 +649,7 @@ impl MillSpec {
         }
         match (&w.drum, &fresh.drum) {
             (Some(a), Some(b)) if a.drum == b.drum => {}
-            _ => return differs("drum (diameter, length or liner)"),
+            _ => return differs("drum (diameter, length, liner or periodic axis)"),
         }
         if w.meshes != fresh.meshes {
             return differs("drum mesh (STL)");
@@ -1174,5 +1188,71 @@ mod tests {
         // Too full a drum is an insertion error, not a panic.
         let full = MillSpec { filling: 0.59, ..spec };
         assert!(matches!(full.build(), Err(DemError::Insertion(_))));
+    }
+
+    #[test]
+    fn a_periodic_mill_has_no_end_plates_and_balls_cross_the_slice_boundary() {
+        use crate::events::CollisionKind;
+        use crate::walls::{WALL_END_Y0, WALL_END_YL};
+        // The small smooth mill with friction-carrying lifters, so that the charge mixes along
+        // the axis.
+        let base = MillSpec {
+            liner: Liner::SquareLifters { count: 6, height_m: 0.008, width_m: 0.008 },
+            settle_s: 0.15,
+            ..small_smooth_mill()
+        };
+        let run = |spec: &MillSpec| {
+            let mut w = spec.build().unwrap();
+            assert_eq!(w.period_y(), spec.periodic.then_some(spec.length_m));
+            // The lattice is symmetric along the axis: give the balls axial speeds, or nothing
+            // would move along it.
+            for (k, v) in w.vel.iter_mut().enumerate() {
+                v.y = if k % 2 == 0 { 0.4 } else { -0.3 };
+            }
+            w.run(spec.phases().settle).unwrap();
+            w.drum.as_mut().unwrap().omega = spec.omega();
+            let (mut end_events, mut wraps, mut events) = (0, 0, 0);
+            let l = spec.length_m;
+            let mut last_y: Vec<f64> = w.pos.iter().map(|p| p.y).collect();
+            for chunk in 0..200 {
+                if chunk == 60 {
+                    w.reset_totals();
+                }
+                w.run(50).unwrap();
+                for e in w.take_events() {
+                    events += 1;
+                    if e.kind == CollisionKind::BallWall && (e.j == WALL_END_Y0 || e.j == WALL_END_YL) {
+                        end_events += 1;
+                    }
+                }
+                for (y, p) in last_y.iter_mut().zip(&w.pos) {
+                    wraps += usize::from((p.y - *y).abs() > 0.5 * l);
+                    *y = p.y;
+                    let skin = 0.2 * 0.010;
+                    assert!(p.y > -0.5 * skin - 1e-12 && p.y < l + 0.5 * skin + 1e-12 || !spec.periodic, "y = {}", p.y);
+                }
+            }
+            let tot = w.totals;
+            let omega = spec.omega();
+            let torque_w = -tot.drum_torque_integral * omega / tot.time;
+            let dissipation_w = (tot.e_normal + tot.e_tangential + tot.e_rolling) / tot.time;
+            (end_events, wraps, events, torque_w, dissipation_w)
+        };
+        let closed = run(&base);
+        let periodic = MillSpec { periodic: true, ..base.clone() };
+        let open = run(&periodic);
+        eprintln!("end plates: {closed:?}; periodic: {open:?}");
+        assert!(closed.0 > 100, "the closed mill's balls touch its end plates: {closed:?}");
+        assert_eq!(closed.1, 0);
+        assert_eq!(open.0, 0, "no end-plate contacts in the periodic mill");
+        assert!(open.1 > 5, "balls cross the slice boundary: {open:?}");
+        assert!(open.2 > 1000);
+        // The power balance (shell torque against dissipation, M-39) holds in the periodic
+        // mill as in the closed one (this small mill's balance is a few % off at 6e-5 s).
+        for (name, (_, _, _, torque_w, dissipation_w)) in [("closed", closed), ("periodic", open)] {
+            let rel = (torque_w - dissipation_w) / dissipation_w;
+            eprintln!("{name}: torque {torque_w:.4} W, dissipation {dissipation_w:.4} W ({:+.2} %)", 100.0 * rel);
+            assert!(torque_w > 1.0 && rel.abs() < 0.06, "{name}: {rel}");
+        }
     }
 }

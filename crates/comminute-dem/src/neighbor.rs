@@ -18,15 +18,31 @@ pub type Pair = (u32, u32);
 /// ratios of 10 and more) the fines search their neighbouring cells only and the cost stays
 /// linear in the particle count, and with one size it is the classic 27-cell search.
 pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>) {
+    build_pairs_periodic(pos, radius, skin, None, out);
+}
+
+/// [`build_pairs`] with, when `period_y` is `Some(L)`, a domain periodic along y with period
+/// `L` (the slice `0 <= y < L` of a long mill): pairs are found through the boundary too and
+/// their distance is that of the nearest image ([`periodic_shift`]). Positions outside the slice
+/// count at their image inside it. The caller ensures `L > 2 (2 r_max + skin)`, so that a pair
+/// meets at most one image within reach.
+pub fn build_pairs_periodic(pos: &[DVec3], radius: &[f64], skin: f64, period_y: Option<f64>, out: &mut Vec<Pair>) {
     out.clear();
     let n = pos.len();
     if n < 2 {
         return;
     }
-    let (mut lo, mut hi) = (pos[0], pos[0]);
+    let wrap = |p: DVec3| match period_y {
+        Some(l) => DVec3::new(p.x, p.y.rem_euclid(l), p.z),
+        None => p,
+    };
+    let (mut lo, mut hi) = (wrap(pos[0]), wrap(pos[0]));
     for p in pos {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
+        lo = lo.min(wrap(*p));
+        hi = hi.max(wrap(*p));
+    }
+    if let Some(l) = period_y {
+        (lo.y, hi.y) = (0.0, l);
     }
     let mut sorted_r: Vec<f64> = radius.to_vec();
     let mid = n / 2;
@@ -39,9 +55,16 @@ pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>
         cell *= 1.5;
     }
     let dims = (extent / cell).floor().as_ivec3() + glam::IVec3::ONE;
-    let (nx, ny, nz) = (dims.x.max(1) as usize, dims.y.max(1) as usize, dims.z.max(1) as usize);
+    let (nx, mut ny, nz) = (dims.x.max(1) as usize, dims.y.max(1) as usize, dims.z.max(1) as usize);
+    // Periodic: a whole number of cells, none smaller than `cell`, spans the period.
+    let mut cell_y = cell;
+    if let Some(l) = period_y {
+        ny = ((l / cell).floor() as usize).max(1);
+        cell_y = l / ny as f64;
+    }
     let cell_of = |p: DVec3| -> (usize, usize, usize) {
-        let c = ((p - lo) / cell).floor();
+        let p = wrap(p) - lo;
+        let c = DVec3::new(p.x / cell, p.y / cell_y, p.z / cell).floor();
         ((c.x as usize).min(nx - 1), (c.y as usize).min(ny - 1), (c.z as usize).min(nz - 1))
     };
     // Counting sort of particles into cells.
@@ -61,18 +84,36 @@ pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>
         sorted[fill[c] as usize] = i as u32;
         fill[c] += 1;
     }
+    let mut rows: Vec<usize> = Vec::new();
     for i in 0..n {
         let ri = radius[i];
         let (cx, cy, cz) = cell_of(pos[i]);
         let reach_max = 2.0 * ri + skin;
-        let q = reach_max / cell;
-        let k = if q <= 1.0 + 1e-12 { 1 } else { q.ceil() as i64 };
+        let reach_cells = |c: f64| {
+            let q = reach_max / c;
+            if q <= 1.0 + 1e-12 { 1 } else { q.ceil() as i64 }
+        };
+        let k = reach_cells(cell);
         let range = |c: usize, m: usize| ((c as i64 - k).max(0) as usize, ((c as i64 + k) as usize).min(m - 1));
         let (z0, z1) = range(cz, nz);
-        let (y0, y1) = range(cy, ny);
         let (x0, x1) = range(cx, nx);
+        rows.clear();
+        match period_y {
+            None => {
+                let (y0, y1) = range(cy, ny);
+                rows.extend(y0..=y1);
+            }
+            Some(_) => {
+                let ky = reach_cells(cell_y);
+                if 2 * ky + 1 >= ny as i64 {
+                    rows.extend(0..ny);
+                } else {
+                    rows.extend((-ky..=ky).map(|d| (cy as i64 + d).rem_euclid(ny as i64) as usize));
+                }
+            }
+        }
         for z in z0..=z1 {
-            for y in y0..=y1 {
+            for &y in &rows {
                 let row = idx((0, y, z));
                 let (a, b) = (start[row + x0] as usize, start[row + x1 + 1] as usize);
                 for &j in &sorted[a..b] {
@@ -83,7 +124,11 @@ pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>
                         continue;
                     }
                     let reach = ri + rj + skin;
-                    if pos[i].distance_squared(pos[ju]) < reach * reach {
+                    let mut d = pos[i] - pos[ju];
+                    if let Some(l) = period_y {
+                        d.y += periodic_shift(d.y, l);
+                    }
+                    if d.length_squared() < reach * reach {
                         out.push(if i < ju { (i as u32, j) } else { (j, i as u32) });
                     }
                 }
@@ -91,6 +136,13 @@ pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>
         }
     }
     out.sort_unstable();
+}
+
+/// The shift to add to a separation `dy` along a periodic axis of period `l` to get the
+/// separation of the nearest images (`|dy + shift| <= l / 2`).
+#[inline]
+pub fn periodic_shift(dy: f64, l: f64) -> f64 {
+    -l * (dy / l).round()
 }
 
 #[cfg(test)]
@@ -155,5 +207,47 @@ mod tests {
         }
         assert_eq!(pairs, brute);
         assert!(pairs.iter().any(|&(i, _)| i % 100 == 0));
+    }
+
+    #[test]
+    fn periodic_matches_brute_force_with_nearest_images() {
+        let mut s = 4242u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // A slice 0.11 m long; some positions a little outside it (between rebuilds).
+        let l = 0.11;
+        let (mut pos, mut radius) = (Vec::new(), Vec::new());
+        for k in 0..400 {
+            pos.push(DVec3::new(rnd() * 0.3, rnd() * (l + 0.004) - 0.002, rnd() * 0.2));
+            radius.push(0.008 + 0.004 * (k % 3) as f64);
+        }
+        let skin = 0.0025;
+        let mut pairs = Vec::new();
+        build_pairs_periodic(&pos, &radius, skin, Some(l), &mut pairs);
+        let mut brute = Vec::new();
+        let mut across = 0;
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                let reach = radius[i] + radius[j] + skin;
+                let d = pos[i] - pos[j];
+                let images = [-1.0, 0.0, 1.0].map(|m| DVec3::new(d.x, d.y + m * l, d.z).length());
+                let nearest = images.iter().cloned().fold(f64::INFINITY, f64::min);
+                if nearest < reach {
+                    brute.push((i as u32, j as u32));
+                    across += usize::from(images[1] >= reach);
+                }
+            }
+        }
+        assert_eq!(pairs, brute);
+        assert!(across > 20, "pairs through the boundary: {across}");
+        // Without the period those pairs are missed.
+        let mut plain = Vec::new();
+        build_pairs(&pos, &radius, skin, &mut plain);
+        assert_eq!(plain.len() + across, brute.len());
+        assert_eq!(periodic_shift(0.1, l), -l);
+        assert_eq!(periodic_shift(-0.06, l), l);
+        assert_eq!(periodic_shift(0.05, l), 0.0);
     }
 }

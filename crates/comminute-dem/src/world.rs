@@ -15,7 +15,7 @@ use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams,
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
 use crate::mesh::{MESH_WALL_ID_BASE, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
-use crate::neighbor::{Pair, build_pairs};
+use crate::neighbor::{Pair, build_pairs_periodic, periodic_shift};
 use crate::spectrum::angle_from_bottom;
 use crate::team::Team;
 use crate::walls::{Drum, DrumPose, Plane, PreparedLifters, WALL_END_Y0, WALL_END_YL, WallContacts, axial_torque};
@@ -180,6 +180,9 @@ struct ForceCtx<'a> {
     ball_ball: &'a PairParams,
     ball_wall: &'a PairParams,
     pairs: &'a [Pair],
+    /// The y shift of each pair's separation to its nearest image (periodic drums; empty
+    /// otherwise).
+    pair_shift: &'a [f64],
     drum: &'a Option<DrumState>,
     pose: Option<DrumPose>,
     lifters: &'a PreparedLifters,
@@ -331,6 +334,11 @@ pub struct World {
     pub meshes: Vec<MeshWall>,
     skin: f64,
     pub(crate) pairs: Vec<Pair>,
+    /// Periodic drums: the shift along y that takes each pair's `pos[i] - pos[j]` to the
+    /// nearest images, fixed at each neighbour-list build (positions are wrapped into the slice
+    /// only then, so it holds until the next build). Empty otherwise.
+    #[serde(default)]
+    pub(crate) pair_shift: Vec<f64>,
     pub(crate) pair_contacts: Vec<Contact>,
     pub(crate) ref_pos: Vec<DVec3>,
     pub(crate) wall_slots: Vec<[WallSlot; MAX_WALL_CONTACTS]>,
@@ -396,6 +404,7 @@ impl World {
             meshes: Vec::new(),
             skin: 0.0,
             pairs: Vec::new(),
+            pair_shift: Vec::new(),
             pair_contacts: Vec::new(),
             ref_pos: Vec::new(),
             wall_slots: Vec::new(),
@@ -461,7 +470,11 @@ impl World {
                 continue;
             }
             let (i, j) = (i as usize, j as usize);
-            let delta = self.radius[i] + self.radius[j] - self.pos[i].distance(self.pos[j]);
+            let mut d = self.pos[i] - self.pos[j];
+            if let Some(shift) = self.pair_shift.get(k) {
+                d.y += shift;
+            }
+            let delta = self.radius[i] + self.radius[j] - d.length();
             if delta > 0.0 {
                 let p = pair_params(&self.materials, &self.ball_ball, self.material[i], self.material[j]);
                 e +=
@@ -520,8 +533,21 @@ impl World {
         if !need {
             return;
         }
+        let period = self.period_y();
+        if let Some(l) = period {
+            // Into the slice `0 <= y < L`; between builds positions move less than half the skin.
+            for p in &mut self.pos {
+                p.y = p.y.rem_euclid(l);
+            }
+        }
         let mut new_pairs = Vec::with_capacity(self.pairs.len().max(4 * n));
-        build_pairs(&self.pos, &self.radius, self.skin, &mut new_pairs);
+        build_pairs_periodic(&self.pos, &self.radius, self.skin, period, &mut new_pairs);
+        self.pair_shift.clear();
+        if let Some(l) = period {
+            let pos = &self.pos;
+            self.pair_shift
+                .extend(new_pairs.iter().map(|&(i, j)| periodic_shift(pos[i as usize].y - pos[j as usize].y, l)));
+        }
         // Carry contact state across the rebuild (both lists are sorted).
         let mut new_contacts = vec![Contact::default(); new_pairs.len()];
         let mut k = 0;
@@ -557,6 +583,37 @@ impl World {
         self.pair_contacts = new_contacts;
         self.ref_pos = self.pos.clone();
         self.rebuilds += 1;
+    }
+
+    /// The period along the drum axis (y) when the drum is periodic ([`Drum::periodic`]: no end
+    /// plates): the world is the slice `0 <= y < L` of a long mill, repeated along the axis.
+    pub fn period_y(&self) -> Option<f64> {
+        self.drum.as_ref().filter(|ds| !ds.drum.end_plates).map(|ds| ds.drum.length_m)
+    }
+
+    /// Refuses what a periodic axis does not support, and a period too short for the particles.
+    fn check_periodic(&self) -> Result<()> {
+        let Some(l) = self.period_y() else { return Ok(()) };
+        let bad = |m: String| Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(m)));
+        if !self.meshes.is_empty() {
+            return bad("a periodic drum (no end plates) cannot have mesh walls: their open ends are edges, \
+                 not a continuing shell; use the analytic drum"
+                .into());
+        }
+        if self.breakage.is_some() {
+            return bad("breakage is not available in a periodic drum (no end plates)".into());
+        }
+        let max_r = self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
+        let skin = if self.skin > 0.0 { self.skin } else { 0.2 * max_r };
+        let need = 2.0 * (2.0 * max_r + skin);
+        if l <= need {
+            return bad(format!(
+                "a periodic drum {l} m long is too short for particles of {} mm: it needs more than {need} m \
+                 (twice the largest diameter plus the neighbour skin)",
+                2e3 * max_r
+            ));
+        }
+        Ok(())
     }
 
     /// Several particle materials: `pair[mi][mj]` are the contact parameters of a particle of
@@ -649,6 +706,7 @@ impl World {
             radius,
             mass,
             pairs,
+            pair_shift,
             pair_contacts,
             ball_ball,
             ball_wall,
@@ -678,6 +736,7 @@ impl World {
             ball_ball,
             ball_wall,
             pairs,
+            pair_shift,
             drum,
             pose: drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega)),
             lifters,
@@ -830,6 +889,7 @@ impl World {
     /// the first step of a call when the world has been idle, so advance many steps per call).
     pub fn run(&mut self, n: u64) -> Result<()> {
         self.sync_breakage()?;
+        self.check_periodic()?;
         if let Some(t) = &self.materials
             && let Some((k, &m)) = self.material.iter().enumerate().find(|(_, m)| **m as usize >= t.n)
         {
@@ -974,9 +1034,13 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
     out.events.clear();
     let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
     let pairs = &ctx.pairs[k0..k0 + contacts.len()];
+    let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
     for (m, (&(i, j), c)) in pairs.iter().zip(contacts.iter_mut()).enumerate() {
         let (iu, ju) = (i as usize, j as usize);
-        let d = pos[iu] - pos[ju];
+        let mut d = pos[iu] - pos[ju];
+        if let Some(shifts) = shifts {
+            d.y += shifts[m];
+        }
         let dist2 = d.length_squared();
         let reach = radius[iu] + radius[ju];
         if dist2 >= reach * reach {

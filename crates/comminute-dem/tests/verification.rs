@@ -245,3 +245,78 @@ fn drum_triangulation_counts_and_radius() {
     }
     assert!(t.iter().flatten().all(|&k| (k as usize) < v.len()));
 }
+
+/// A head-on oblique collision of two spheres, run in free space around `y = 0` and in a periodic
+/// drum slice with the two on either side of its boundary (`y = 0` = `y = L`): the same
+/// rebound, spins and logged energy (the nearest-image separation, the neighbour search through
+/// the boundary and the wrapping of positions).
+#[test]
+fn collision_through_the_periodic_boundary_matches_free_space() {
+    use comminute_dem::walls::Drum;
+    use comminute_dem::world::DrumState;
+    let p = params(0.5, 0.3, 0.05, RollingModel::Edem);
+    let run = |periodic: bool| {
+        let mut w = zero_g(World::new(1.5e-6, p, p));
+        let l = 0.12;
+        let y0 = if periodic {
+            w.drum = Some(DrumState { drum: Drum::smooth(0.3, l).unwrap().periodic(true), theta: 0.0, omega: 0.0 });
+            l
+        } else {
+            0.0
+        };
+        // Ball 0 just below the boundary, ball 1 just above it, approaching at 1.4 m/s while
+        // both move at +3 m/s along y (ball 0 crosses the boundary during the contact), offset
+        // in x (an oblique impact: friction and spin).
+        w.add_sphere(DVec3::new(0.0, y0 - 0.0135, 0.0), DVec3::new(0.0, 3.7, 0.1), R, RHO, 0);
+        w.add_sphere(DVec3::new(0.004, 0.0135, 0.0), DVec3::new(0.0, 2.3, 0.0), R, RHO, 0);
+        let mut events = Vec::new();
+        let mut ys = Vec::new();
+        for _ in 0..6000 {
+            w.step().unwrap();
+            events.extend(w.take_events());
+            ys.push(w.pos[0].y);
+        }
+        (w, events, ys)
+    };
+    let (free, ev_free, _) = run(false);
+    let (per, ev_per, ys) = run(true);
+    assert_eq!(ev_free.len(), 1);
+    assert_eq!(ev_per.len(), 1);
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-300);
+    assert!(rel(ev_per[0].e_normal_j, ev_free[0].e_normal_j) < 1e-9, "{:?} vs {:?}", ev_per[0], ev_free[0]);
+    assert!(rel(ev_per[0].e_tangential_j, ev_free[0].e_tangential_j) < 1e-9);
+    assert!(ev_free[0].e_tangential_j > 0.0);
+    for i in 0..2 {
+        assert!((per.vel[i] - free.vel[i]).length() < 1e-9, "ball {i}: {} vs {}", per.vel[i], free.vel[i]);
+        assert!((per.omega[i] - free.omega[i]).length() < 1e-6, "ball {i}: {} vs {}", per.omega[i], free.omega[i]);
+        // Same place, up to the period.
+        let d = per.pos[i] - free.pos[i];
+        let l = 0.12;
+        assert!((d.x.abs() + d.z.abs()) < 1e-9 && (d.y - l * (d.y / l).round()).abs() < 1e-9, "ball {i}: {d}");
+    }
+    // Ball 0 crossed (or was wrapped across) the boundary: it stays within half a skin of the
+    // slice.
+    assert!(ys.iter().any(|&y| y < 0.06) && ys.iter().any(|&y| y > 0.06));
+    assert!(ys.iter().all(|&y| (-0.002..0.122).contains(&y)));
+    assert!(free.pos[0].y > 0.0, "ball 0 ends beyond y = 0 in free space: {}", free.pos[0].y);
+}
+
+#[test]
+fn periodic_drum_refuses_a_slice_too_short_and_meshes() {
+    use comminute_dem::walls::Drum;
+    use comminute_dem::world::DrumState;
+    let p = params(0.5, 0.3, 0.05, RollingModel::Edem);
+    let mut w = World::new(1e-6, p, p);
+    w.drum = Some(DrumState { drum: Drum::smooth(0.3, 0.05).unwrap().periodic(true), theta: 0.0, omega: 0.0 });
+    w.add_sphere(DVec3::new(0.0, 0.02, -0.1), DVec3::ZERO, R, RHO, 0);
+    let e = w.step().unwrap_err().to_string();
+    assert!(e.contains("too short"), "{e}");
+    // Long enough.
+    w.drum = Some(DrumState { drum: Drum::smooth(0.3, 0.06).unwrap().periodic(true), theta: 0.0, omega: 0.0 });
+    w.step().unwrap();
+    let tri = [[DVec3::ZERO, DVec3::X, DVec3::Y]];
+    let mesh = comminute_dem::mesh::TriMesh::from_triangles(&tri).unwrap();
+    let spec = MillSpec { periodic: true, drum_mesh: Some(mesh), ..MillSpec::default() };
+    let e = spec.build().unwrap_err().to_string();
+    assert!(e.contains("periodic"), "{e}");
+}

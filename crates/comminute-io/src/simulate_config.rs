@@ -20,6 +20,7 @@
 //! # ball_sizes_mm = [40, 30]   # `comminute dem run` only: a ball mix instead of ball_mm,
 //! # ball_mass_fractions = [0.6, 0.4]  # by mass, summing to 1
 //! # drum_stl = "drum.stl"     # `comminute dem run` only: an STL drum (relative to this file)
+//! # periodic = true           # no end plates: a slice of an endless mill (analytic drum only)
 //! # stl_scale_m_per_unit = 1.0  # in place of the liner: 1 for an STL in m, 0.001 in mm
 //! rolling = "edem"             # edem | liggghts | none
 //! warmup_revolutions = 2.0
@@ -249,6 +250,11 @@ pub struct MillToml {
     /// Metres per STL unit of `drum_stl` (1 for an STL in metres, 0.001 for one in mm).
     #[serde(default = "d_stl_scale", skip_serializing_if = "is_unit_scale")]
     pub stl_scale_m_per_unit: f64,
+    /// Periodic along the axis: no end plates; the mill is a slice `length_m` long of an endless
+    /// mill (no end-wall effects). Analytic drum only; the slice must be longer than about 2.2
+    /// ball diameters.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub periodic: bool,
 }
 
 impl Default for MillToml {
@@ -275,6 +281,13 @@ impl MillToml {
         pos("lifter_height_mm", self.lifter_height_mm)?;
         pos("lifter_width_mm", self.lifter_width_mm)?;
         pos("stl_scale_m_per_unit", self.stl_scale_m_per_unit)?;
+        if self.periodic && self.drum_stl.is_some() {
+            return Err(key_err(
+                path,
+                &format!("{key}.periodic"),
+                "a periodic mill runs the analytic drum (an STL drum's open ends are edges, not a continuing shell)",
+            ));
+        }
         if self.drum_stl.is_none() && self.stl_scale_m_per_unit != 1.0 {
             return Err(key_err(
                 path,

@@ -136,6 +136,10 @@ pub struct MillArgs {
     /// Metres per unit of the --drum-stl file (1 for an STL in metres, 0.001 for one in mm).
     #[arg(long, default_value_t = 1.0, value_name = "M_PER_UNIT")]
     pub stl_scale: f64,
+    /// Periodic along the axis: no end plates; the mill is a slice --length-m long of an
+    /// endless mill (no end-wall effects). Analytic drum only (not with --drum-stl).
+    #[arg(long)]
+    pub periodic: bool,
     /// Rolling friction model.
     #[arg(long, value_enum, default_value_t = RollingChoice::Edem)]
     pub rolling: RollingChoice,
@@ -304,6 +308,11 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
     }
     let ball_sizes = ball_sizes(a)?;
     let liner = liner(a)?;
+    if a.periodic && a.drum_stl.is_some() {
+        bail!(
+            "--periodic runs the analytic drum (an STL drum's open ends are edges, not a continuing shell): leave out --drum-stl"
+        );
+    }
     let drum_mesh = match &a.drum_stl {
         None if a.stl_scale != 1.0 => bail!("--stl-scale is the scale of --drum-stl, which is not given"),
         None => None,
@@ -330,6 +339,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         ball_sizes,
         liner,
         drum_mesh,
+        periodic: a.periodic,
         rolling: match a.rolling {
             RollingChoice::Edem => RollingModel::Edem,
             RollingChoice::Liggghts => RollingModel::Liggghts,
@@ -359,6 +369,9 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         "filling": a.filling, "ball_mm": ball_mm, "lifters": format!("{:?}", a.lifters).to_lowercase()});
     if let Some(f) = &a.ball_mass_fractions {
         mill_json["ball_mass_fractions"] = json!(f);
+    }
+    if a.periodic {
+        mill_json["periodic"] = json!(true);
     }
     if let Some((count, bar)) = spec.liner.bars() {
         mill_json["lifter_count"] = json!(count);

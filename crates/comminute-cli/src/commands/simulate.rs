@@ -113,6 +113,7 @@ pub fn mill_spec(m: &MillToml) -> MillSpec {
         warmup_revolutions: m.warmup_revolutions,
         measure_revolutions: m.measure_revolutions,
         cutoff_j: m.cutoff_j,
+        periodic: m.periodic,
         ..MillSpec::default()
     }
 }
