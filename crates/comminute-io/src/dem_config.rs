@@ -26,6 +26,10 @@
 //! stl_scale_m_per_unit = 1.0            # 0.001 for an STL in mm
 //! ```
 //!
+//! `periodic = true` in `[mill]` takes the end plates away and makes the analytic drum a slice
+//! `length_m` long of an endless mill, repeated along its axis (no end-wall effects; not with
+//! `drum_stl` or `[ore]`).
+//!
 //! A mill with an ore charge that breaks in the DEM (batch grinding; the `[ore]` keys are in
 //! [`crate::ore_config`], see `examples/dem-ore-mill.toml`):
 //!
@@ -582,10 +586,17 @@ mod tests {
             ("liner = \"trapezoid\"\nlifter_face_angle_deg = 95\n", "mill.lifter_face_angle_deg", "(0, 90]"),
             ("lifter_face_angle_deg = 60\n", "mill.lifter_face_angle_deg", "trapezoid"),
             ("lifter_angle_deg = 60\n", "lifter_angle_deg", "unknown"),
+            ("periodic = true\ndrum_stl = \"d.stl\"\n", "mill.periodic", "analytic drum"),
         ] {
             let e = mill(body).unwrap_err().to_string();
             assert!(e.contains(key) && e.contains(what), "{body}: {e}");
         }
+        // Periodic: a key of its own, left out of the cache key when false.
+        match mill("periodic = true\n").unwrap() {
+            DemConfig::Mill(m) => assert!(m.periodic && m.cache_key().contains("periodic")),
+            other => panic!("{other:?}"),
+        }
+        assert!(!plain.periodic && !plain.cache_key().contains("periodic"));
         // One size in a list needs no fraction.
         assert!(mill("ball_sizes_mm = [25]\n").is_ok());
         // The example.
