@@ -155,6 +155,10 @@ struct BlockOut {
     angles: Vec<f64>,
 }
 
+/// The shell contact density ([`World::shell_histogram`]) is sampled at every this many steps
+/// (the angle of each contact costs an `atan2`; successive steps are strongly correlated).
+pub const HISTOGRAM_EVERY: u64 = 4;
+
 /// Pairs per block of the force evaluation.
 const PAIR_BLOCK: usize = 192;
 /// Particles per block of the wall loop.
@@ -351,8 +355,8 @@ pub struct World {
     pub totals: Totals,
     /// Number of neighbour-list builds.
     pub rebuilds: u64,
-    /// Contact density of balls on the shell and lifters by angle from the bottom (per step),
-    /// when enabled.
+    /// Contact density of balls on the shell and lifters by angle from the bottom (contacts
+    /// summed over the steps sampled, one in [`HISTOGRAM_EVERY`]), when enabled.
     pub shell_histogram: Option<crate::spectrum::AngularHistogram>,
     /// Per-block outputs of the last force evaluation (pair blocks first, then wall blocks).
     #[serde(skip)]
@@ -686,6 +690,7 @@ impl World {
     fn forces(&mut self) {
         let n = self.len();
         let (dt, t) = (self.dt, self.time);
+        let self_steps = self.steps;
         if self.wall_busy.len() != n {
             self.rebuild_wall_busy();
         }
@@ -742,7 +747,7 @@ impl World {
             lifters,
             planes,
             meshes,
-            histogram: shell_histogram.is_some(),
+            histogram: shell_histogram.is_some() && self_steps.is_multiple_of(HISTOGRAM_EVERY),
             dt,
             t,
         };
