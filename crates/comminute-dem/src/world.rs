@@ -526,15 +526,23 @@ impl World {
     }
 
     pub(crate) fn ensure_neighbours(&mut self) {
+        let max_d2 = if self.ref_pos.len() == self.len() {
+            self.pos.iter().zip(&self.ref_pos).fold(0.0_f64, |m, (p, r)| m.max(p.distance_squared(*r)))
+        } else {
+            f64::INFINITY
+        };
+        self.ensure_neighbours_moved(max_d2);
+    }
+
+    /// [`World::ensure_neighbours`] given the largest squared displacement of a particle since the
+    /// last build (`INFINITY` when unknown).
+    fn ensure_neighbours_moved(&mut self, max_d2: f64) {
         let n = self.len();
-        let max_r = self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
         if self.skin == 0.0 {
-            self.skin = 0.2 * max_r;
+            self.skin = 0.2 * self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
         }
         let half = 0.5 * self.skin;
-        let need = self.ref_pos.len() != n
-            || self.pos.iter().zip(&self.ref_pos).any(|(p, r)| p.distance_squared(*r) > half * half);
-        if !need {
+        if self.ref_pos.len() == n && max_d2 <= half * half {
             return;
         }
         let period = self.period_y();
@@ -904,6 +912,9 @@ impl World {
             ))));
         }
         self.start_team()?;
+        // The kick factors follow the masses, which change within a run only by breakage (which
+        // updates them); between runs the public fields may have been edited.
+        self.update_kicks(0.5 * self.dt);
         self.run_here(n)
     }
 
@@ -924,18 +935,32 @@ impl World {
             self.reset_totals();
             self.events.clear();
         }
-        self.update_kicks(h);
+        if self.kick.len() != self.len() {
+            self.update_kicks(h);
+        }
         let dt = self.dt;
-        for (((v, w), x), (f, (tq, k))) in self
+        // Half kick and drift, in one pass with the end-of-step velocities predicted with the
+        // previous forces, for the energy accounting (the forces themselves use the half-step
+        // velocities, as LIGGGHTS' nve/sphere does), and the largest displacement since the last
+        // neighbour build.
+        let mut max_d2 = if self.ref_pos.len() == self.len() { 0.0_f64 } else { f64::INFINITY };
+        let refs = if self.ref_pos.len() == self.len() { &self.ref_pos[..] } else { &[] };
+        for (k, (((v, w), x), (f, (tq, kick)))) in self
             .vel
             .iter_mut()
             .zip(self.omega.iter_mut())
             .zip(self.pos.iter_mut())
             .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
+            .enumerate()
         {
-            *v += *f * k[0];
-            *w += *tq * k[1];
+            *v += *f * kick[0];
+            *w += *tq * kick[1];
             *x += *v * dt;
+            self.vel_pred[k] = *v + *f * kick[0];
+            self.omega_pred[k] = *w + *tq * kick[1];
+            if let Some(r) = refs.get(k) {
+                max_d2 = max_d2.max(x.distance_squared(*r));
+            }
         }
         if let Some(d) = &mut self.drum {
             d.theta += d.omega * self.dt;
@@ -945,19 +970,19 @@ impl World {
         if self.breakage.as_ref().is_some_and(|b| !b.pending.is_empty()) {
             self.apply_breakage()?;
             self.update_kicks(h);
-        }
-        self.ensure_neighbours();
-        // End-of-step velocities predicted with the previous forces, for the energy accounting
-        // (the forces themselves use the half-step velocities, as LIGGGHTS' nve/sphere does).
-        for (((vp, wp), (v, w)), (f, (tq, k))) in self
-            .vel_pred
-            .iter_mut()
-            .zip(self.omega_pred.iter_mut())
-            .zip(self.vel.iter().zip(&self.omega))
-            .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
-        {
-            *vp = *v + *f * k[0];
-            *wp = *w + *tq * k[1];
+            for (((vp, wp), (v, w)), (f, (tq, k))) in self
+                .vel_pred
+                .iter_mut()
+                .zip(self.omega_pred.iter_mut())
+                .zip(self.vel.iter().zip(&self.omega))
+                .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
+            {
+                *vp = *v + *f * k[0];
+                *wp = *w + *tq * k[1];
+            }
+            self.ensure_neighbours();
+        } else {
+            self.ensure_neighbours_moved(max_d2);
         }
         self.compute_forces();
         for ((v, w), (f, (tq, k))) in self
