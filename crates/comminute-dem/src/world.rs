@@ -774,10 +774,20 @@ impl World {
             }
             match &team.0 {
                 Some(team) => {
-                    // Member 0 takes blocks from the front (the pairs), the others from the back
-                    // (the walls): each thread keeps the same blocks, and their contact state in
-                    // its cache, from step to step, and takes the other's when it is done.
-                    // `claimed`: blocks taken from the front (low half) and from the back.
+                    // Member 0 takes blocks from the front, the others from the back of an order
+                    // that puts the pairs of the lower particle indices and the walls of the
+                    // lower particles in front, those of the upper ones at the back: each thread
+                    // keeps the same blocks, their contact state and mostly the same particles in
+                    // its cache from step to step, and takes the other's when it is done.
+                    // `claimed`: blocks taken from the front and from the back.
+                    let wall_blocks = jobs.len() - pair_blocks;
+                    let (ph, wh) = (pair_blocks / 2, wall_blocks / 2);
+                    let order: Vec<usize> = (0..ph)
+                        .chain(pair_blocks..pair_blocks + wh)
+                        .chain(pair_blocks + wh..jobs.len())
+                        .chain(ph..pair_blocks)
+                        .collect();
+                    let order = &order;
                     use std::sync::atomic::{AtomicU64, Ordering};
                     let claimed = AtomicU64::new(0);
                     let total = jobs.len() as u64;
@@ -799,7 +809,7 @@ impl World {
                                 }
                             };
                             let Some(b) = b else { break };
-                            let mut job = jobs[b].lock().unwrap_or_else(|e| e.into_inner());
+                            let mut job = jobs[order[b]].lock().unwrap_or_else(|e| e.into_inner());
                             run_job(ctx, &mut job);
                         }
                     });
