@@ -153,6 +153,9 @@ struct BlockOut {
     events: Vec<CollisionEvent>,
     /// Shell-histogram angles, in particle order.
     angles: Vec<f64>,
+    /// The largest overlap of the block as a fraction of the smaller radius, and a particle of
+    /// that contact.
+    worst_overlap: (f64, u32),
 }
 
 /// The shell contact density ([`World::shell_histogram`]) is sampled at every this many steps
@@ -379,6 +382,20 @@ pub struct World {
     /// `[h / m, h / I]` of each particle for the kicks of the current step.
     #[serde(skip)]
     kick: Vec<[f64; 2]>,
+    /// The largest overlap a contact may reach, as a fraction of the smaller radius of the pair
+    /// (of the particle's radius at a wall), before a step fails with [`DemError::Unstable`]
+    /// (default [`DEFAULT_MAX_OVERLAP_FRACTION`]). Pairs excluded after a breakage are not
+    /// checked.
+    #[serde(default = "default_max_overlap_fraction")]
+    pub max_overlap_fraction: f64,
+}
+
+/// Default of [`World::max_overlap_fraction`]: 10 % of the radius, about ten times the largest
+/// overlap of a well-resolved mill (25 mm steel balls at 10 m/s reach about 1.5 %).
+pub const DEFAULT_MAX_OVERLAP_FRACTION: f64 = 0.1;
+
+fn default_max_overlap_fraction() -> f64 {
+    DEFAULT_MAX_OVERLAP_FRACTION
 }
 
 impl World {
@@ -424,6 +441,7 @@ impl World {
             threads: 1,
             team: TeamSlot(None),
             kick: Vec::new(),
+            max_overlap_fraction: DEFAULT_MAX_OVERLAP_FRACTION,
         }
     }
 
@@ -942,6 +960,7 @@ impl World {
             self.omega_pred.copy_from_slice(&self.omega);
             self.ensure_neighbours();
             self.compute_forces();
+            self.check_overlaps()?;
             self.reset_totals();
             self.events.clear();
         }
@@ -995,6 +1014,7 @@ impl World {
             self.ensure_neighbours_moved(max_d2);
         }
         self.compute_forces();
+        self.check_overlaps()?;
         for ((v, w), (f, (tq, k))) in self
             .vel
             .iter_mut()
@@ -1045,7 +1065,29 @@ impl World {
         self.totals.e_rolling += e * dt;
     }
 
-    /// Checks for non-finite state or excessive overlap.
+    /// Fails on a contact of the last force evaluation that overlaps more than
+    /// [`World::max_overlap_fraction`].
+    fn check_overlaps(&self) -> Result<()> {
+        let limit = self.max_overlap_fraction;
+        let worst = self.block_out.iter().map(|o| o.worst_overlap).fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+        if worst.0 > limit {
+            return Err(DemError::Unstable {
+                time_s: self.time,
+                particle: worst.1 as usize,
+                message: format!(
+                    "a contact overlaps {:.1} % of the radius (limit {:.1} %): the time step ({} s) is too long for \
+                     these impacts, or particles were placed overlapping; reduce the time step (a fraction 0.1 to 0.2 \
+                     of the Rayleigh time, M-37) or check the initial positions",
+                    100.0 * worst.0,
+                    100.0 * limit,
+                    self.dt
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Checks for non-finite state (excessive overlap is checked at every step).
     pub fn check(&self) -> Result<()> {
         for i in 0..self.len() {
             if !(self.pos[i].is_finite() && self.vel[i].is_finite() && self.omega[i].is_finite()) {
@@ -1072,6 +1114,7 @@ fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
 fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut BlockOut) {
     out.pair_hits.clear();
     out.events.clear();
+    out.worst_overlap = (0.0, 0);
     let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
     let pairs = &ctx.pairs[k0..k0 + contacts.len()];
     let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
@@ -1111,6 +1154,10 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
         let nrm = d / dist;
         let overlap = reach - dist;
         let (ri, rj) = (radius[iu], radius[ju]);
+        let ratio = overlap / ri.min(rj);
+        if ratio > out.worst_overlap.0 {
+            out.worst_overlap = (ratio, if ri <= rj { i } else { j });
+        }
         let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
         let v_rel = (vel[iu] + omega[iu].cross(-ai * nrm)) - (vel[ju] + omega[ju].cross(aj * nrm));
         let v_pred = (vel_pred[iu] + omega_pred[iu].cross(-ai * nrm)) - (vel_pred[ju] + omega_pred[ju].cross(aj * nrm));
@@ -1160,6 +1207,7 @@ fn wall_block(
     out.wall_hits.clear();
     out.events.clear();
     out.angles.clear();
+    out.worst_overlap = (0.0, 0);
     let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
         (ctx.pos, ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.radius, ctx.mass);
     let (drum, meshes, dt, t) = (ctx.drum, ctx.meshes, ctx.dt, ctx.t);
@@ -1199,6 +1247,9 @@ fn wall_block(
             };
             seen |= 1 << slot;
             let ri = radius[i];
+            if wc.overlap_m > out.worst_overlap.0 * ri {
+                out.worst_overlap = (wc.overlap_m / ri, i as u32);
+            }
             let nrm = wc.normal;
             let a = ri - 0.5 * wc.overlap_m;
             let v_rel = vel[i] + omega[i].cross(-a * nrm) - wc.wall_velocity;

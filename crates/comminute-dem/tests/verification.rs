@@ -320,3 +320,31 @@ fn periodic_drum_refuses_a_slice_too_short_and_meshes() {
     let e = spec.build().unwrap_err().to_string();
     assert!(e.contains("periodic"), "{e}");
 }
+
+#[test]
+fn excessive_overlap_stops_the_run_with_the_particle_and_advice() {
+    let p = params(0.35, 0.3, 0.0, RollingModel::None);
+    // Placed 20 % into each other: the first step fails, naming particle and remedy.
+    let mut w = zero_g(World::new(1e-6, p, p));
+    w.add_sphere(DVec3::ZERO, DVec3::ZERO, R, RHO, 0);
+    w.add_sphere(DVec3::new(2.0 * R - 0.2 * R, 0.0, 0.0), DVec3::ZERO, R, RHO, 0);
+    let e = w.step().unwrap_err().to_string();
+    assert!(e.contains("overlaps 20.0 %") && e.contains("reduce the time step") && e.contains("t = 0 s"), "{e}");
+    // A ball fired at a plane at 30 m/s with a step 40 times too long sinks in.
+    let mut w = zero_g(World::new(4e-4, p, p));
+    w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
+    w.add_sphere(DVec3::new(0.0, 0.0, R + 1e-4), DVec3::new(0.0, 0.0, -30.0), R, RHO, 0);
+    let e = w.run(10).unwrap_err().to_string();
+    assert!(e.contains("particle 0") && e.contains("overlaps"), "{e}");
+    // The same impact well resolved runs, and a looser limit lets the first case start.
+    let mut w = zero_g(World::new(1e-6, p, p));
+    w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
+    w.add_sphere(DVec3::new(0.0, 0.0, R + 1e-4), DVec3::new(0.0, 0.0, -30.0), R, RHO, 0);
+    w.run(2000).unwrap();
+    assert!(w.vel[0].z > 0.0);
+    let mut w = zero_g(World::new(1e-6, p, p));
+    w.max_overlap_fraction = 0.3;
+    w.add_sphere(DVec3::ZERO, DVec3::ZERO, R, RHO, 0);
+    w.add_sphere(DVec3::new(2.0 * R - 0.2 * R, 0.0, 0.0), DVec3::ZERO, R, RHO, 0);
+    w.step().unwrap();
+}
