@@ -17,7 +17,7 @@
 use std::time::Instant;
 
 use glam::DVec3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::breakage::{BreakageSpec, OreProduct, OreSpec, T10Energy};
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, compliance_share, rayleigh_time};
@@ -77,7 +77,7 @@ pub struct OreMillSpec {
 }
 
 /// The charge at one sampling time.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OreMillSample {
     /// Time (s).
     pub time_s: f64,
@@ -123,6 +123,52 @@ pub struct OreMillResult {
     /// The world at the end.
     #[serde(skip)]
     pub world: World,
+    /// Simulated time at which this run continued from a checkpoint (s), `None` for a run from
+    /// the feed.
+    pub resumed_at_s: Option<f64>,
+}
+
+impl OreMillResult {
+    /// The state at the end of the run, to continue the grind with [`run_ore_mill_from`].
+    pub fn checkpoint(&self) -> OreMillCheckpoint {
+        OreMillCheckpoint {
+            format: OreMillCheckpoint::FORMAT.to_string(),
+            n_balls: self.n_balls,
+            n_feed_particles: self.n_feed_particles,
+            ore_mass_kg: self.ore_mass_kg,
+            samples: self.samples.clone(),
+            media_events: self.media_events.clone(),
+            world: self.world.clone(),
+        }
+    }
+}
+
+/// The state of a batch grind at the end of a run, to continue it (see [`run_ore_mill_from`]):
+/// the world (particles, contacts, breakage state with every particle's strength and damage,
+/// fines tally, totals), the product samples so far and the media's collision events, so that
+/// the continued run reports the whole grind from the feed. It serialises with serde (JSON
+/// with `serde_json`'s `float_roundtrip` restores it exactly).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct OreMillCheckpoint {
+    /// Format tag, [`OreMillCheckpoint::FORMAT`].
+    pub format: String,
+    /// Balls (the first particles).
+    pub n_balls: usize,
+    /// Ore particles of the feed.
+    pub n_feed_particles: usize,
+    /// Ore mass of the feed (kg).
+    pub ore_mass_kg: f64,
+    /// The product samples so far, the feed first.
+    pub samples: Vec<OreMillSample>,
+    /// The media's collision events so far.
+    pub media_events: Vec<CollisionEvent>,
+    /// The world.
+    pub world: World,
+}
+
+impl OreMillCheckpoint {
+    /// The format tag of this version.
+    pub const FORMAT: &'static str = "comminute-ore-mill-checkpoint-1";
 }
 
 fn invalid(m: String) -> DemError {
@@ -253,10 +299,45 @@ pub fn run_ore_mill_observed(
     progress: &mut dyn FnMut(f64),
     observer: &mut dyn FnMut(&World) -> Result<()>,
 ) -> Result<OreMillResult> {
-    let (mut w, n_balls, n_feed) = spec.build()?;
-    observer(&w)?;
-    let feed = w.ore_product(&spec.sieves_m)?;
-    let ore_mass = feed.particle_mass_kg;
+    run_ore_mill_from(spec, None, progress, observer)
+}
+
+/// Runs a batch grind from the feed (`start = None`, as [`run_ore_mill_observed`]) or continues
+/// one from its checkpoint ([`OreMillResult::checkpoint`]) for `spec.grind_s` more: samples every
+/// `spec.sample_every_s` from the checkpoint's time on (the observer is not called at the
+/// checkpoint itself, which the earlier run has seen), and the result covers the whole grind
+/// (its samples, events and shell power from the feed). A continued run follows exactly the
+/// trajectory of an uninterrupted one. The spec must be the checkpoint's, but for the grinding
+/// time, the sampling interval and the threads (an error says what differs).
+pub fn run_ore_mill_from(
+    spec: &OreMillSpec,
+    start: Option<OreMillCheckpoint>,
+    progress: &mut dyn FnMut(f64),
+    observer: &mut dyn FnMut(&World) -> Result<()>,
+) -> Result<OreMillResult> {
+    let resumed_at_s = start.as_ref().map(|cp| cp.world.time);
+    let (mut w, n_balls, n_feed, ore_mass, mut samples, mut media_events) = match start {
+        None => {
+            let (w, n_balls, n_feed) = spec.build()?;
+            observer(&w)?;
+            let feed = w.ore_product(&spec.sieves_m)?;
+            let ore_mass = feed.particle_mass_kg;
+            let first = OreMillSample {
+                time_s: 0.0,
+                product: feed,
+                particles: w.len(),
+                breakage_events: 0,
+                particle_steps_per_s: 0.0,
+            };
+            (w, n_balls, n_feed, ore_mass, vec![first], Vec::new())
+        }
+        Some(cp) => {
+            check_checkpoint(spec, &cp)?;
+            let mut w = cp.world;
+            w.set_threads(spec.mill.threads)?;
+            (w, cp.n_balls, cp.n_feed_particles, cp.ore_mass_kg, cp.samples, cp.media_events)
+        }
+    };
     let dt = w.dt;
     // Whole steps covering the grind (a time that is a whole number of steps up to rounding
     // gives exactly that number); sample k at the step nearest to k intervals, the last at the end.
@@ -270,17 +351,11 @@ pub fn run_ore_mill_observed(
         .collect();
     marks.dedup();
     marks.push(total_steps);
-    let mut samples = vec![OreMillSample {
-        time_s: 0.0,
-        product: feed,
-        particles: w.len(),
-        breakage_events: 0,
-        particle_steps_per_s: 0.0,
-    }];
     let t0 = Instant::now();
-    let mut media_events = Vec::new();
     let mut done = 0;
-    w.reset_totals();
+    if resumed_at_s.is_none() {
+        w.reset_totals();
+    }
     let keep = |e: &CollisionEvent| {
         (e.i as usize) < n_balls && (e.kind == CollisionKind::BallWall || (e.j as usize) < n_balls)
     };
@@ -320,5 +395,49 @@ pub fn run_ore_mill_observed(
         breaking_energies_j_kg: w.breakage_records().iter().map(|r| r.specific_energy_j_kg).collect(),
         media_events,
         world: w,
+        resumed_at_s,
     })
+}
+
+/// Checks that a checkpoint is of this batch grind (see [`run_ore_mill_from`]).
+fn check_checkpoint(spec: &OreMillSpec, cp: &OreMillCheckpoint) -> Result<()> {
+    if cp.format != OreMillCheckpoint::FORMAT {
+        return Err(invalid(format!(
+            "not an ore-mill checkpoint of this version (format '{}', expected '{}')",
+            cp.format,
+            OreMillCheckpoint::FORMAT
+        )));
+    }
+    let (fresh, n_balls, n_feed) = spec.build()?;
+    let w = &cp.world;
+    let differs = |what: &str| {
+        Err(invalid(format!(
+            "the checkpoint was written for another grind: its {what} differs from this one's (resume with the same \
+             mill and ore; only the grinding time, the sampling interval and the threads may change)"
+        )))
+    };
+    if cp.n_balls != n_balls || w.radius[..n_balls.min(w.len())] != fresh.radius[..n_balls] {
+        return differs("ball charge");
+    }
+    if cp.n_feed_particles != n_feed || cp.samples.first().map(|s| s.product.particle_mass_kg) != Some(cp.ore_mass_kg) {
+        return differs("ore feed");
+    }
+    match (&w.drum, &fresh.drum) {
+        (Some(a), Some(b)) if a.drum == b.drum && a.omega.to_bits() == b.omega.to_bits() => {}
+        _ => return differs("drum or speed"),
+    }
+    if w.dt.to_bits() != fresh.dt.to_bits() {
+        return differs("time step");
+    }
+    if w.materials != fresh.materials {
+        return differs("contact parameters");
+    }
+    let spec_of = |w: &World| w.breakage.as_ref().map(|b| b.spec.clone());
+    if spec_of(w) != spec_of(&fresh) {
+        return differs("ore (breakage parameters, seed or cut-off)");
+    }
+    if cp.samples.last().is_some_and(|s| s.product.sieves_m != spec.sieves_m) {
+        return differs("sieves");
+    }
+    Ok(())
 }

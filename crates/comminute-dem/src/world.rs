@@ -225,8 +225,8 @@ impl Default for WallSlot {
 
 /// Contact parameters of every pair of particle materials and of each material against the
 /// walls, mixed once up front.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-struct MaterialTable {
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(crate) struct MaterialTable {
     n: usize,
     /// `pair[mi * n + mj]`, symmetric.
     pair: Vec<PairParams>,
@@ -328,7 +328,7 @@ pub struct World {
     pub ball_wall: PairParams,
     /// Per-material-pair parameters when the particles have several materials (see
     /// [`World::set_materials`]); `None`: every pair uses `ball_ball` / `ball_wall`.
-    materials: Option<MaterialTable>,
+    pub(crate) materials: Option<MaterialTable>,
     /// The rotating drum, if any.
     pub drum: Option<DrumState>,
     /// Static planes.

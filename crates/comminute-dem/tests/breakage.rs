@@ -346,3 +346,53 @@ fn ore_in_a_ball_mill_breaks_with_exact_mass_and_a_product_that_only_gets_finer(
     assert!(r.breakage_events > 0);
     assert!(r.samples.last().unwrap().product.passing[4] > r.samples[0].product.passing[4]);
 }
+
+#[test]
+fn an_ore_grind_resumes_exactly_from_its_checkpoint() {
+    use comminute_dem::ore_mill::{OreMillCheckpoint, run_ore_mill_from};
+    // The breaking grind of the test above: 0.03 s, a checkpoint (through JSON) and 0.01 s more,
+    // against 0.04 s at once, with breakage events before and after the checkpoint.
+    let mut spec = small_ore_mill(0.04);
+    spec.charge.ore.criterion = BreakageCriterion::SpecificEnergy { threshold_j_kg: 0.1 };
+    spec.charge.powder_filling = 0.3;
+    let dt = spec.build().unwrap().0.dt;
+    let q = (0.01 / dt).round() * dt;
+    let whole = OreMillSpec { grind_s: 4.0 * q, sample_every_s: q / 2.0, ..spec.clone() };
+    let first_spec = OreMillSpec { grind_s: 3.0 * q, ..whole.clone() };
+    let half = OreMillSpec { grind_s: q, ..whole.clone() };
+    let a = run_ore_mill(&whole, &mut |_| {}).unwrap();
+    let first = run_ore_mill(&first_spec, &mut |_| {}).unwrap();
+    eprintln!("breakage events: {} before the checkpoint, {} in all", first.breakage_events, a.breakage_events);
+    assert!(first.breakage_events > 0 && a.breakage_events > first.breakage_events);
+    let json = serde_json::to_string(&first.checkpoint()).unwrap();
+    let cp: OreMillCheckpoint = serde_json::from_str(&json).unwrap();
+    let mut seen = 0;
+    let b = run_ore_mill_from(&half, Some(cp.clone()), &mut |_| {}, &mut |_| {
+        seen += 1;
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(seen, 2, "the observer at the two new samples only");
+    assert_eq!(b.resumed_at_s, Some(first.world.time));
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(a.world.len(), b.world.len());
+    assert_eq!(a.world.pos, b.world.pos, "bit-identical positions");
+    assert_eq!(a.world.vel, b.world.vel);
+    assert_eq!(a.breakage_events, b.breakage_events);
+    assert_eq!(a.breaking_energies_j_kg, b.breaking_energies_j_kg);
+    assert_eq!(a.media_events, b.media_events);
+    assert_eq!(a.power_torque_w.to_bits(), b.power_torque_w.to_bits());
+    let times = |r: &comminute_dem::ore_mill::OreMillResult| r.samples.iter().map(|s| s.time_s).collect::<Vec<_>>();
+    assert_eq!(times(&a), times(&b));
+    for (sa, sb) in a.samples.iter().zip(&b.samples) {
+        assert_eq!(sa.product, sb.product);
+    }
+    // Another ore (a different seed) or other sieves are not this checkpoint's grind.
+    let mut other = half.clone();
+    other.charge.seed += 1;
+    let e = run_ore_mill_from(&other, Some(cp.clone()), &mut |_| {}, &mut |_| Ok(())).unwrap_err().to_string();
+    assert!(e.contains("ore (breakage"), "{e}");
+    let other = OreMillSpec { sieves_m: vec![0.002, 0.004], ..half.clone() };
+    let e = run_ore_mill_from(&other, Some(cp), &mut |_| {}, &mut |_| Ok(())).unwrap_err().to_string();
+    assert!(e.contains("sieves"), "{e}");
+}
