@@ -339,3 +339,45 @@ fn dem_mill_periodic_along_the_axis() {
     let e = fails(&strs(&args(&short, &["--periodic"])));
     assert!(e.contains("too short"), "{e}");
 }
+
+#[test]
+fn dem_run_ore_mill_resumes_from_its_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let (whole_cfg, half_cfg) = (dir.join("whole.toml"), dir.join("half.toml"));
+    std::fs::write(&whole_cfg, TINY_ORE_MILL).unwrap();
+    std::fs::write(&half_cfg, TINY_ORE_MILL.replace("grind_s = 0.04", "grind_s = 0.02")).unwrap();
+    let cp = dir.join("ore-cp.json");
+    let p = |x: &PathBuf| x.to_str().unwrap().to_string();
+    let whole = ok_json(&["dem", "run", &p(&whole_cfg), "--quiet"]);
+    let first = ok_json(&["dem", "run", &p(&half_cfg), "--quiet", "--checkpoint", &p(&cp)]);
+    assert!(first["resumed_at_s"].is_null());
+    let out = dir.join("out");
+    let second = ok_json(&[
+        "dem",
+        "run",
+        &p(&half_cfg),
+        "--quiet",
+        "--resume",
+        &p(&cp),
+        "--out",
+        &p(&out),
+        "--vtk-every-s",
+        "1",
+    ]);
+    // The same grind as the uninterrupted one: steps, products, breakage and power.
+    assert!(second["resumed_at_s"].as_f64().unwrap() > 0.019);
+    for k in ["steps", "simulated_s", "dem_passing_final", "breakage_events", "power_torque_w", "particles_final"] {
+        assert_eq!(second[k], whole[k], "{k}");
+    }
+    // The product over the whole grind; the VTK snapshots numbered on (feed and first sample in
+    // the first run, so the continued run starts at 2).
+    let text = std::fs::read_to_string(out.join("product.csv")).unwrap();
+    assert_eq!(text.lines().count(), 4, "{text}");
+    assert!(out.join("vtk/particles_00002.vtu").exists() && !out.join("vtk/particles_00000.vtu").exists());
+    // Another ore is not this checkpoint's grind.
+    std::fs::write(&half_cfg, TINY_ORE_MILL.replace("grind_s = 0.04", "grind_s = 0.02").replace("[4.0]", "[3.5]"))
+        .unwrap();
+    let e = fails(&["dem", "run", &p(&half_cfg), "--quiet", "--resume", &p(&cp)]);
+    assert!(e.contains("differs"), "{e}");
+}

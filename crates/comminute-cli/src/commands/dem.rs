@@ -42,7 +42,8 @@ pub struct RunArgs {
     /// Start from a state written by --checkpoint and run on exactly as an uninterrupted run
     /// would: scenes run `duration_s` more (the config's particles are ignored); mills skip the
     /// settling and warm-up already done and measure `measure_revolutions` more (the [mill] must
-    /// be the checkpoint's).
+    /// be the checkpoint's); ore mills grind `grind_s` more and report the whole grind from the
+    /// feed (the [mill] and [ore] must be the checkpoint's).
     #[arg(long, value_name = "FILE.json")]
     pub resume: Option<PathBuf>,
 }
@@ -598,9 +599,6 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             execute_mill(global, &spec, &a.output, &mill_json, files)
         }
         DemConfig::OreMill(m, ore) => {
-            if a.resume.is_some() || a.checkpoint.is_some() {
-                bail!("--checkpoint and --resume are not available for ore mills in this version");
-            }
             if a.output.collisions {
                 bail!("--collisions is not available for ore mills in this version");
             }
@@ -612,8 +610,14 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             };
             let ore_spec = comminute_io::ore_config::ore_mill_spec(&a.config, &ore, spec, &user)?;
             let vtk = a.output.vtk_every_s.is_some();
-            let sum =
-                crate::commands::ore_mill::execute_ore_mill(&ore_spec, a.output.out.as_deref(), a.output.quiet, vtk)?;
+            let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
+            let sum = crate::commands::ore_mill::execute_ore_mill(
+                &ore_spec,
+                a.output.out.as_deref(),
+                a.output.quiet,
+                vtk,
+                files,
+            )?;
             if global.json {
                 return json(&sum);
             }

@@ -10,12 +10,13 @@ use anyhow::{Context, Result, bail};
 use comminute_core::SieveSeries;
 use comminute_dem::breakage::T10Model;
 use comminute_dem::events::CollisionKind;
-use comminute_dem::ore_mill::{OreMillResult, OreMillSpec, run_ore_mill_observed};
+use comminute_dem::ore_mill::{OreMillCheckpoint, OreMillResult, OreMillSpec, run_ore_mill_from};
 use comminute_mechanistic::model::{MechanisticModel, ModelOptions};
 use comminute_mechanistic::spectrum::{CollisionEnvironment, CollisionType, ContactGeometry};
 use comminute_report::{Chart, Series, render_svg};
 use serde_json::json;
 
+use crate::commands::dem::CheckpointFiles;
 use crate::common::{progress_bar, progress_update, write_file};
 
 /// The population-balance prediction on the DEM's sieves.
@@ -154,9 +155,25 @@ fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()>
     Ok(())
 }
 
-/// Runs the grind, compares with the population balance, writes the outputs into `out` (and
-/// VTK snapshots at the sampling times into `out/vtk` when `vtk`) and returns the summary.
-pub fn execute_ore_mill(spec: &OreMillSpec, out: Option<&Path>, quiet: bool, vtk: bool) -> Result<serde_json::Value> {
+/// Reads an ore-mill checkpoint written by `--checkpoint`.
+fn read_checkpoint(p: &Path) -> Result<OreMillCheckpoint> {
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    serde_json::from_str(&text)
+        .with_context(|| format!("{}: not an ore-mill checkpoint written by `dem run --checkpoint`", p.display()))
+}
+
+/// Runs the grind (or continues it from `files.resume` for the grinding time of `spec`),
+/// compares with the population balance, writes the outputs into `out` (and VTK snapshots at
+/// the sampling times into `out/vtk` when `vtk`, numbered on from those of the run continued)
+/// and the checkpoint to `files.checkpoint`, and returns the summary.
+pub fn execute_ore_mill(
+    spec: &OreMillSpec,
+    out: Option<&Path>,
+    quiet: bool,
+    vtk: bool,
+    files: CheckpointFiles<'_>,
+) -> Result<serde_json::Value> {
+    let start = files.resume.map(read_checkpoint).transpose()?;
     if let Some(out) = out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     }
@@ -173,7 +190,7 @@ pub fn execute_ore_mill(spec: &OreMillSpec, out: Option<&Path>, quiet: bool, vtk
         (false, _) => None,
     };
     let bar = progress_bar("grinding", quiet);
-    let mut k = 0;
+    let mut k = start.as_ref().map_or(0, |cp| cp.samples.len());
     let mut observe = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
         if let Some(d) = &vtk_dir {
             snapshot(d, k, w).map_err(|e| comminute_dem::DemError::Observer(format!("{e:#}")))?;
@@ -181,7 +198,7 @@ pub fn execute_ore_mill(spec: &OreMillSpec, out: Option<&Path>, quiet: bool, vtk
         k += 1;
         Ok(())
     };
-    let r = run_ore_mill_observed(spec, &mut |f| progress_update(&bar, f), &mut observe)?;
+    let r = run_ore_mill_from(spec, start, &mut |f| progress_update(&bar, f), &mut observe)?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -198,6 +215,7 @@ pub fn execute_ore_mill(spec: &OreMillSpec, out: Option<&Path>, quiet: bool, vtk
         "dt_s": r.dt_s,
         "steps": r.steps,
         "simulated_s": last.time_s,
+        "resumed_at_s": r.resumed_at_s,
         "wall_s": r.wall_s,
         "breakage_wall_s": r.breakage_wall_s,
         "breakage_events": r.breakage_events,
@@ -249,6 +267,9 @@ pub fn execute_ore_mill(spec: &OreMillSpec, out: Option<&Path>, quiet: bool, vtk
         write_file(&out.join("product.svg"), &svg)?;
         write_file(&out.join("index.html"), &html_report(&sum, &sieves_mm, &times, &dem, &pbm, svg))?;
         write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
+    }
+    if let Some(p) = files.checkpoint {
+        write_file(p, &serde_json::to_string(&r.checkpoint())?)?;
     }
     Ok(sum)
 }
@@ -342,6 +363,9 @@ pub fn human_summary(sum: &serde_json::Value) -> String {
         crate::common::num(f("simulated_s")),
         crate::common::num(f("wall_s")),
     );
+    if let Some(t) = sum["resumed_at_s"].as_f64() {
+        s.push_str(&format!("continued from the checkpoint at {} s\n", crate::common::num(t)));
+    }
     s.push_str(&format!(
         "breakage events: {} ({} s in replacements), particles at the end: {}; shell power {} W\n",
         u("breakage_events"),
