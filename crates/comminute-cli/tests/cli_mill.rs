@@ -115,6 +115,22 @@ fn dem_run_of_a_mill_config_checkpoints_and_resumes() {
     assert_eq!(a["mill"]["liner"], "trapezoid");
     let b = ok_json(&["dem", "run", c, "--resume", ck.to_str().unwrap()]);
     assert_eq!(b["resumed_at_s"], a["simulated_s"]);
+    // VTK snapshots of a continued run are numbered on after those in the folder.
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let vtk = ["--out", o, "--vtk-every-s", "1"];
+    ok_json(&[&["dem", "run", c, "--checkpoint", ck.to_str().unwrap()][..], &vtk].concat());
+    let count = || {
+        std::fs::read_dir(out.join("vtk"))
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("particles_"))
+            .count()
+    };
+    let n0 = count();
+    assert!(n0 >= 1 && out.join("vtk/particles_00000.vtu").exists());
+    ok_json(&[&["dem", "run", c, "--resume", ck.to_str().unwrap()][..], &vtk].concat());
+    assert_eq!(count(), 2 * n0, "the continued run's snapshots come after the first run's");
+    assert!(out.join(format!("vtk/particles_{n0:05}.vtu")).exists());
     assert!(b["simulated_s"].as_f64().unwrap() > a["simulated_s"].as_f64().unwrap());
     // The same checkpoint with another [mill] is refused.
     let other = dir.path().join("other.toml");

@@ -397,6 +397,23 @@ pub struct CheckpointFiles<'a> {
     pub checkpoint: Option<&'a Path>,
 }
 
+/// The number of particle snapshots `particles_NNNNN.vtu` in `dir`.
+fn existing_snapshots(dir: &Path) -> usize {
+    std::fs::read_dir(dir).map_or(0, |entries| {
+        entries
+            .filter_map(|e| e.ok())
+            .filter(|e| {
+                let name = e.file_name();
+                let name = name.to_string_lossy();
+                name.len() == "particles_00000.vtu".len()
+                    && name.starts_with("particles_")
+                    && name.ends_with(".vtu")
+                    && name["particles_".len()..name.len() - 4].bytes().all(|b| b.is_ascii_digit())
+            })
+            .count()
+    })
+}
+
 /// Reads a mill checkpoint written by `--checkpoint`.
 fn read_mill_checkpoint(p: &Path) -> Result<MillCheckpoint> {
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
@@ -427,7 +444,8 @@ pub fn execute_mill(
             }
             let dir = out.join("vtk");
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            let mut k = 0usize;
+            // A continued run numbers its snapshots on after those already in the folder.
+            let mut k = if start.is_some() { existing_snapshots(&dir) } else { 0 };
             let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
                 let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| [p.x, p.y, p.z]).collect();
                 let vel: Vec<[f64; 3]> = w.vel.iter().map(|v| [v.x, v.y, v.z]).collect();
