@@ -380,6 +380,7 @@ fn dem_run_ore_mill_resumes_from_its_checkpoint() {
         &p(&out),
         "--vtk-every-s",
         "1",
+        "--collisions",
     ]);
     // The same grind as the uninterrupted one: steps, products, breakage and power.
     assert!(second["resumed_at_s"].as_f64().unwrap() > 0.019);
@@ -391,6 +392,16 @@ fn dem_run_ore_mill_resumes_from_its_checkpoint() {
     let text = std::fs::read_to_string(out.join("product.csv")).unwrap();
     assert_eq!(text.lines().count(), 4, "{text}");
     assert!(out.join("vtk/particles_00002.vtu").exists() && !out.join("vtk/particles_00000.vtu").exists());
+    // The media's collisions of the whole grind (balls with balls and walls: ids below the balls').
+    let csv = std::fs::read_to_string(out.join("collisions.csv")).unwrap();
+    assert!(csv.starts_with("type,i,j,t_start_s"));
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert!(rows.len() > 50, "{} collisions", rows.len());
+    let n_balls = whole["n_balls"].as_u64().unwrap();
+    assert!(rows.iter().all(|r| r.split(',').nth(1).unwrap().parse::<u64>().unwrap() < n_balls));
+    let started = |r: &&str| r.split(',').nth(3).unwrap().parse::<f64>().unwrap();
+    assert!(rows.iter().any(|r| started(r) < 0.02), "events of the first run");
+    assert!(fails(&["dem", "run", &p(&whole_cfg), "--quiet", "--collisions"]).contains("--out"));
     // Another ore is not this checkpoint's grind.
     std::fs::write(&half_cfg, TINY_ORE_MILL.replace("grind_s = 0.04", "grind_s = 0.02").replace("[4.0]", "[3.5]"))
         .unwrap();

@@ -54,7 +54,8 @@ pub struct OutputArgs {
     /// Output folder for summary.json, spectrum.csv (and collisions.csv with --collisions).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Also write every collision (of the measuring window, for mills) to collisions.csv.
+    /// Also write every collision (of the measuring window, for mills; of the media, balls and
+    /// walls, over the whole grind, for ore mills) to collisions.csv.
     #[arg(long)]
     pub collisions: bool,
     /// Write VTK (.vtu) snapshots of the balls and the drum every this many seconds of the
@@ -569,7 +570,7 @@ pub fn execute_mill(
     Ok(out)
 }
 
-fn collisions_csv(events: &[comminute_dem::events::CollisionEvent]) -> String {
+pub(crate) fn collisions_csv(events: &[comminute_dem::events::CollisionEvent]) -> String {
     let mut csv = String::from(
         "type,i,j,t_start_s,t_end_s,e_normal_j,e_tangential_j,max_overlap_m,impact_speed_m_s,e_loading_j\n",
     );
@@ -617,9 +618,6 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             execute_mill(global, &spec, &a.output, &mill_json, files)
         }
         DemConfig::OreMill(m, ore) => {
-            if a.output.collisions {
-                bail!("--collisions is not available for ore mills in this version");
-            }
             let mut spec = crate::commands::simulate::mill_spec(&m);
             spec.threads = a.threads.unwrap_or(1);
             let user = match &global.materials {
@@ -634,6 +632,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 a.output.out.as_deref(),
                 a.output.quiet,
                 vtk,
+                a.output.collisions,
                 files,
             )?;
             if global.json {

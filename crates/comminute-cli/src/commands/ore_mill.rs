@@ -164,15 +164,20 @@ fn read_checkpoint(p: &Path) -> Result<OreMillCheckpoint> {
 
 /// Runs the grind (or continues it from `files.resume` for the grinding time of `spec`),
 /// compares with the population balance, writes the outputs into `out` (and VTK snapshots at
-/// the sampling times into `out/vtk` when `vtk`, numbered on from those of the run continued)
+/// the sampling times into `out/vtk` when `vtk`, numbered on from those of the run continued;
+/// the media's collision events of the whole grind into `out/collisions.csv` when `collisions`)
 /// and the checkpoint to `files.checkpoint`, and returns the summary.
 pub fn execute_ore_mill(
     spec: &OreMillSpec,
     out: Option<&Path>,
     quiet: bool,
     vtk: bool,
+    collisions: bool,
     files: CheckpointFiles<'_>,
 ) -> Result<serde_json::Value> {
+    if collisions && out.is_none() {
+        bail!("--collisions needs --out DIR");
+    }
     let start = files.resume.map(read_checkpoint).transpose()?;
     if let Some(out) = out {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -249,6 +254,9 @@ pub fn execute_ore_mill(
             ));
         }
         write_file(&out.join("breakage.csv"), &b)?;
+        if collisions {
+            write_file(&out.join("collisions.csv"), &crate::commands::dem::collisions_csv(&r.media_events))?;
+        }
         let mut chart = Chart::new(
             "Product size distribution: DEM (markers) and population balance (lines)",
             "size (mm)",
