@@ -89,6 +89,9 @@ pub struct SceneSpec {
     pub cutoff_j: f64,
     /// Threads of the force computation.
     pub threads: usize,
+    /// The largest overlap before a step fails, as a fraction of the smaller radius (see
+    /// [`World::max_overlap_fraction`]).
+    pub max_overlap_fraction: f64,
 }
 
 /// What a scene run gives.
@@ -181,6 +184,8 @@ impl SceneSpec {
         };
         let mut w = World::new(dt, bb, bw);
         w.set_threads(self.threads)?;
+        comminute_core::error::positive("max_overlap_fraction", self.max_overlap_fraction)?;
+        w.max_overlap_fraction = self.max_overlap_fraction;
         if n > 1 || !self.pair_overrides.is_empty() {
             let pair = (0..n)
                 .map(|i| {
@@ -318,6 +323,7 @@ mod tests {
             measure_from_s: 0.0,
             cutoff_j: 1e-9,
             threads: 1,
+            max_overlap_fraction: crate::world::DEFAULT_MAX_OVERLAP_FRACTION,
         }
     }
 

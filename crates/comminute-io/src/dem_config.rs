@@ -55,6 +55,7 @@
 //! duration_s = 0.002
 //! dt_s = 1.5e-6              # or dt_fraction = 0.2 (of the Rayleigh time of the smallest particle)
 //! gravity_m_s2 = [0, 0, 0]
+//! # max_overlap_fraction = 0.1 # a contact overlapping more (of the smaller radius) stops the run
 //! [contact]
 //! restitution = 0.35
 //! mu_s = 0.0
@@ -122,6 +123,14 @@ pub struct RunToml {
     /// Threads.
     #[serde(default = "d_threads")]
     pub threads: usize,
+    /// The largest overlap of a contact before the run stops, as a fraction of the smaller
+    /// radius (default 0.1).
+    #[serde(default = "d_max_overlap")]
+    pub max_overlap_fraction: f64,
+}
+
+fn d_max_overlap() -> f64 {
+    comminute_dem::world::DEFAULT_MAX_OVERLAP_FRACTION
 }
 
 /// Contact law.
@@ -389,6 +398,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
     }
     pos("run.dt_fraction", run.dt_fraction)?;
     pos("run.cutoff_j", run.cutoff_j)?;
+    pos("run.max_overlap_fraction", run.max_overlap_fraction)?;
     if !(run.measure_from_s.is_finite() && run.measure_from_s >= 0.0 && run.measure_from_s < run.duration_s) {
         return Err(key_err(path, "run.measure_from_s", "must lie in [0, duration_s)"));
     }
@@ -526,6 +536,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
         measure_from_s: run.measure_from_s,
         cutoff_j: run.cutoff_j,
         threads: run.threads,
+        max_overlap_fraction: run.max_overlap_fraction,
     }))
 }
 
@@ -645,6 +656,10 @@ mod tests {
             (TWO.replace("restitution = 0.35", "restitution = 1.5"), "contact.restitution"),
             (TWO.replace("duration_s = 0.002", "duration_s = 0.002\nspeed = 3"), "speed"),
             (TWO.replace("[0.5, 0, 0]", "[0.5, nan, 0]"), "particle[0].velocity_m_s"),
+            (
+                TWO.replace("duration_s = 0.002", "duration_s = 0.002\nmax_overlap_fraction = 0"),
+                "run.max_overlap_fraction",
+            ),
         ] {
             let e = parse_dem_config(Path::new("c.toml"), &text).unwrap_err().to_string();
             assert!(e.contains(key) && e.contains("c.toml"), "{key}: {e}");

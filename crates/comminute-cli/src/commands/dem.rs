@@ -43,7 +43,7 @@ pub struct RunArgs {
     /// would: scenes run `duration_s` more (the config's particles are ignored); mills skip the
     /// settling and warm-up already done and measure `measure_revolutions` more (the [mill] must
     /// be the checkpoint's); ore mills grind `grind_s` more and report the whole grind from the
-    /// feed (the [mill] and [ore] must be the checkpoint's).
+    /// feed (the `[mill]` and `[ore]` must be the checkpoint's).
     #[arg(long, value_name = "FILE.json")]
     pub resume: Option<PathBuf>,
 }
