@@ -164,6 +164,16 @@ pub enum RollingModel {
     /// removes the normal part of the torque, which gives `mu_r F_n,el R* |w_t| / |w|`; the two
     /// agree when `w` has no twist component along n. This implementation follows M-36.
     Liggghts,
+    /// LIGGGHTS `rolling_friction epsd2` (elastic-plastic spring, Iwashita and Oda; not in
+    /// MODELS.md, offered for side-by-side runs): a rolling spring torque `M` kept per contact,
+    /// `M <- M + k_r w_t dt` with `k_r = k_t R*^2` (`k_t` the tangential stiffness of the
+    /// normal model, `R*` as for `Liggghts`) and `w_t` the relative angular velocity without its
+    /// component along the normal (at a wall `omega_i` itself, as for `Liggghts`), capped at
+    /// `|M| <= mu_r |F_n| R*` with the **total** normal force, as LIGGGHTS' source does; no
+    /// rolling damping. `tau_i = -M`, and `M` acts on j (a couple). The spring resets when the
+    /// contact ends. Its work is booked as rolling dissipation (the spring's stored energy,
+    /// at most `|M|^2 / 2 k_r` per contact, is lost when the contact ends).
+    Epsd2,
 }
 
 impl RollingModel {
@@ -174,6 +184,7 @@ impl RollingModel {
             RollingModel::None => "none",
             RollingModel::Edem => "edem-type-a",
             RollingModel::Liggghts => "liggghts-cdt",
+            RollingModel::Epsd2 => "liggghts-epsd2",
         }
     }
 }
@@ -312,6 +323,10 @@ pub struct ContactHistory {
     /// tangential relative velocity, rotated into the current tangent plane and rescaled on
     /// sliding, M-35). The spring force on i is `-S_t xi`.
     pub xi: DVec3,
+    /// The rolling spring torque `M` of [`RollingModel::Epsd2`] (N m; on j, `-M` on i); zero
+    /// for the other models.
+    #[serde(default)]
+    pub rolling_torque: DVec3,
 }
 
 /// Geometry and kinematics of one contact, as the caller computes them (see the module docs
@@ -493,6 +508,19 @@ pub fn contact_force(g: &ContactGeometry, p: &PairParams, h: &mut ContactHistory
                 DVec3::ZERO
             }
         }
+        RollingModel::Epsd2 => {
+            let w = g.omega_i - g.omega_j;
+            let w_t = w - w.dot(n) * n;
+            let k_r = k_t * g.r_eff * g.r_eff;
+            let mut m = h.rolling_torque + w_t * (k_r * dt);
+            let cap = p.mu_r * f_n.abs() * g.r_eff;
+            let mag2 = m.length_squared();
+            if mag2 > cap * cap {
+                m *= cap / mag2.sqrt();
+            }
+            h.rolling_torque = m;
+            -m
+        }
     };
     // EDEM type A gives each ball of the pair its own torque against its own spin, with no
     // reaction: applying -tau_i to j instead (a reaction) can feed energy into a partner that
@@ -508,7 +536,7 @@ pub fn contact_force(g: &ContactGeometry, p: &PairParams, h: &mut ContactHistory
             }
         }
         RollingModel::Edem | RollingModel::None => DVec3::ZERO,
-        RollingModel::Liggghts => -rolling_torque_i,
+        RollingModel::Liggghts | RollingModel::Epsd2 => -rolling_torque_i,
     };
     let power_rolling_w = match p.rolling {
         RollingModel::Edem => -(rolling_torque_i.dot(g.omega_i) + rolling_torque_j.dot(g.omega_j)),
@@ -835,7 +863,7 @@ mod tests {
 
         // Sticking, no motion: F_t = -S_t xi exactly, nothing dissipated.
         let xi0 = DVec3::new(0.1 * cap / s_t, 0.0, 0.0);
-        let mut h = ContactHistory { xi: xi0 };
+        let mut h = ContactHistory { xi: xi0, ..ContactHistory::default() };
         let c = contact_force(&g, &p, &mut h, dt);
         assert!(!c.sliding);
         assert!((c.force_i - (fn_el * DVec3::Z - s_t * xi0)).length() < 1e-12 * fn_el);
@@ -845,7 +873,7 @@ mod tests {
         // Sticking with a small slip velocity: spring plus damping, damping power.
         let v_t = DVec3::new(0.0, 1.0e-4, 0.0);
         let g2 = ContactGeometry { v_rel: v_t, ..g };
-        let mut h = ContactHistory { xi: xi0 };
+        let mut h = ContactHistory { xi: xi0, ..ContactHistory::default() };
         let c = contact_force(&g2, &p, &mut h, dt);
         let gamma_t = -TWO_SQRT_5_6 * p.beta * (s_t * g.m_eff).sqrt();
         let expect = -s_t * (xi0 + v_t * dt) - gamma_t * v_t;
@@ -854,12 +882,13 @@ mod tests {
         assert!(rel(c.power_tangential_w, gamma_t * v_t.length_squared()) < 1e-12);
 
         // A history with a normal component is rotated into the tangent plane, length kept.
-        let mut h = ContactHistory { xi: DVec3::new(3.0e-8, 0.0, 4.0e-8) };
+        let mut h = ContactHistory { xi: DVec3::new(3.0e-8, 0.0, 4.0e-8), ..ContactHistory::default() };
         let _ = contact_force(&g, &p, &mut h, dt);
         assert!(h.xi.z.abs() < 1e-20 && rel(h.xi.x, 5.0e-8) < 1e-12);
 
         // Beyond the cap: |F_t| = mu_s |F_n|, xi rescaled to -F_t / S_t.
-        let mut h = ContactHistory { xi: DVec3::new(5.0 * cap / s_t, -2.0 * cap / s_t, 0.0) };
+        let mut h =
+            ContactHistory { xi: DVec3::new(5.0 * cap / s_t, -2.0 * cap / s_t, 0.0), ..ContactHistory::default() };
         let g3 = ContactGeometry { v_rel: DVec3::new(0.3, -0.1, 0.0), ..g };
         let c = contact_force(&g3, &p, &mut h, dt);
         let f_t = c.force_i - c.fn_total * DVec3::Z;
@@ -931,6 +960,45 @@ mod tests {
     }
 
     #[test]
+    fn epsd2_rolling_spring_is_elastic_below_its_cap_and_plastic_at_it() {
+        let p = PairParams::ct13_steel(RollingModel::Epsd2);
+        let delta = 1e-5;
+        let dt = 1e-6;
+        let mut g = static_geometry(delta);
+        let s_t = 8.0 * p.g_star * (g.r_eff * delta).sqrt();
+        let k_r = s_t * g.r_eff * g.r_eff;
+        // A small relative spin about an axis in the tangent plane (the normal is +z here).
+        assert!(g.normal.z.abs() > 0.99);
+        let w = DVec3::new(0.0, 1e-3, 0.0);
+        g.omega_i = w;
+        let mut h = ContactHistory::default();
+        let c1 = contact_force(&g, &p, &mut h, dt);
+        let c2 = contact_force(&g, &p, &mut h, dt);
+        // Elastic: M = k_r w dt per step, -M on i, +M on j.
+        assert!((c1.rolling_torque_j - w * (k_r * dt)).length() < 1e-12 * (k_r * dt * 1e-3));
+        assert!((c2.rolling_torque_j - w * (2.0 * k_r * dt)).length() < 1e-12 * (2.0 * k_r * dt * 1e-3));
+        assert_eq!(c2.rolling_torque_i, -c2.rolling_torque_j);
+        // No spin: the spring holds its torque (cdt would give none).
+        g.omega_i = DVec3::ZERO;
+        let c3 = contact_force(&g, &p, &mut h, dt);
+        assert_eq!(c3.rolling_torque_j, c2.rolling_torque_j);
+        // Spinning back unloads it elastically.
+        g.omega_i = -w;
+        let c4 = contact_force(&g, &p, &mut h, dt);
+        assert!((c4.rolling_torque_j - w * (k_r * dt)).length() < 1e-9 * (k_r * dt * 1e-3));
+        // A fast spin saturates it at mu_r |F_n| R*.
+        g.omega_i = DVec3::new(0.0, 50.0, 0.0);
+        let mut c5 = contact_force(&g, &p, &mut h, dt);
+        for _ in 0..20 {
+            c5 = contact_force(&g, &p, &mut h, dt);
+        }
+        let cap = p.mu_r * c5.fn_total.abs() * g.r_eff;
+        assert!((c5.rolling_torque_j.length() / cap - 1.0).abs() < 1e-12);
+        assert!(c5.rolling_torque_j.y > 0.0);
+        assert_eq!(RollingModel::Epsd2.name(), "liggghts-epsd2");
+    }
+
+    #[test]
     fn rayleigh_time_ct13() {
         let s = ElasticMaterial::ct13_steel();
         let t_r = rayleigh_time(R_BALL, &s);
@@ -963,7 +1031,7 @@ mod tests {
         } else {
             NormalModel::LinearSpringDashpot { kn_n_per_m: 3.0e6, kt_n_per_m: 1.0e6 }
         };
-        let rolling = [RollingModel::None, RollingModel::Edem, RollingModel::Liggghts][rolling];
+        let rolling = [RollingModel::None, RollingModel::Edem, RollingModel::Liggghts, RollingModel::Epsd2][rolling];
         let mut p = PairParams::mix(&s, &s, 0.35, 0.34, 0.28, normal, rolling).unwrap();
         p.clip_normal = clip;
         p
@@ -986,7 +1054,7 @@ mod tests {
             v in v3(), wi in v3(), wj in v3(), c_j in v3(), xi in v3(),
             xi_scale in 0.0..1e-5f64,
             dt in 1e-7..1e-5f64,
-            normal in 0usize..2, rolling in 0usize..3, clip in any::<bool>(),
+            normal in 0usize..2, rolling in 0usize..4, clip in any::<bool>(), m0 in v3(),
         ) {
             let p = params(normal, rolling, clip);
             let n = unit(theta, phi);
@@ -1000,9 +1068,11 @@ mod tests {
                 radius_j: if wall { f64::INFINITY } else { r_j },
                 v_rel: vec3(v),
                 omega_i: 100.0 * vec3(wi),
-                omega_j: if wall && rolling == 1 { DVec3::ZERO } else { 100.0 * vec3(wj) },
+                omega_j: if wall && (rolling == 1 || rolling == 3) { DVec3::ZERO } else { 100.0 * vec3(wj) },
             };
-            let h0 = ContactHistory { xi: xi_scale * vec3(xi) };
+            // An EPSD2 spring torque from earlier steps, within its cap (up to ~0.3 N m).
+            let m0 = if rolling == 3 { 0.01 * vec3(m0) } else { DVec3::ZERO };
+            let h0 = ContactHistory { xi: xi_scale * vec3(xi), rolling_torque: m0 };
             let mut h = h0;
             let c = contact_force(&g, &p, &mut h, dt);
             let f = c.force_i;
@@ -1029,7 +1099,15 @@ mod tests {
             prop_assert!(c.power_tangential_w >= 0.0);
             let pr = -(c.rolling_torque_i.dot(g.omega_i) + c.rolling_torque_j.dot(g.omega_j));
             prop_assert!((c.power_rolling_w - pr).abs() <= 1e-12 * pr.abs().max(1e-300));
-            prop_assert!(c.power_rolling_w >= -1e-12 * pr.abs().max(1e-300));
+            // (An EPSD2 spring may give back stored energy.)
+            prop_assert!(rolling == 3 || c.power_rolling_w >= -1e-12 * pr.abs().max(1e-300));
+            if rolling == 3 {
+                // The spring is capped at mu_r |F_n| R* and acts as a couple.
+                let cap = p.mu_r * c.fn_total.abs() * g.r_eff;
+                prop_assert!(h.rolling_torque.length() <= cap * (1.0 + 1e-12) + 1e-300);
+                prop_assert_eq!(c.rolling_torque_j, -c.rolling_torque_i);
+                prop_assert_eq!(h.rolling_torque, c.rolling_torque_j);
+            }
             if clip {
                 prop_assert!(c.fn_total >= 0.0);
             }
@@ -1053,7 +1131,7 @@ mod tests {
                     omega_j: g.omega_i,
                     ..g
                 };
-                let mut hs = ContactHistory { xi: -h0.xi };
+                let mut hs = ContactHistory { xi: -h0.xi, rolling_torque: -h0.rolling_torque };
                 let cs = contact_force(&gs, &p, &mut hs, dt);
                 let tol = 1e-12 * (f.length() + c.torque_i.length() + c.torque_j.length()) + 1e-300;
                 prop_assert!((cs.force_i + f).length() <= tol);

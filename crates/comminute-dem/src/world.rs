@@ -1230,7 +1230,7 @@ fn wall_block(
         }
         let mut o = WallHit { i: i as u32, ..WallHit::default() };
         let params = wall_params(ctx.materials, ctx.ball_wall, ctx.material[i]);
-        let couple = params.rolling == RollingModel::Liggghts;
+        let couple = matches!(params.rolling, RollingModel::Liggghts | RollingModel::Epsd2);
         let mut n_angles = 0usize;
         let mut seen = 0u8;
         for wc in contacts.iter() {

@@ -133,6 +133,39 @@ fn rolling_friction_decelerates_a_rolling_ball_at_five_sevenths_mu_r_g() {
 }
 
 #[test]
+fn epsd2_rolling_spring_decelerates_like_cdt_and_then_holds_the_ball() {
+    // At full mobilisation the EPSD2 spring torque is mu_r |F_n| R (the total normal force, which
+    // is the weight at rest): the same deceleration as the constant torque, a = -(5/7) mu_r g.
+    // Then the ball stops where a constant torque would stop it, and stays.
+    let p = params(0.35, 0.5, 0.1, RollingModel::Epsd2);
+    let dt = 5e-6;
+    let mut w = World::new(dt, p, p);
+    w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
+    let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
+    let delta = (m * 9.81 / (4.0 / 3.0 * p.e_star * R.sqrt())).powf(2.0 / 3.0);
+    w.add_sphere(DVec3::new(0.0, 0.0, R - delta), DVec3::new(0.3, 0.0, 0.0), R, RHO, 0);
+    w.omega[0] = DVec3::new(0.0, 0.3 / R, 0.0);
+    w.run(2000).unwrap();
+    let v0 = w.vel[0].x;
+    w.run(20_000).unwrap();
+    let a = (w.vel[0].x - v0) / (20_000.0 * dt);
+    let want = -5.0 / 7.0 * 0.1 * 9.81;
+    assert!((a / want - 1.0).abs() < 0.02, "a = {a}, want {want}");
+    // 0.3 m/s stops after about 0.44 s; run 0.6 s in all and watch the last 0.1 s.
+    w.run(80_000).unwrap();
+    let x = w.pos[0].x;
+    let mut v_max = 0.0_f64;
+    for _ in 0..20 {
+        w.run(1000).unwrap();
+        v_max = v_max.max(w.vel[0].x.abs());
+    }
+    assert!(v_max < 1e-4, "the ball rocks or creeps at {v_max} m/s");
+    assert!((w.pos[0].x - x).abs() < 1e-5, "it moved {} m", w.pos[0].x - x);
+    let stop = 0.3 * 0.3 / (2.0 * want.abs());
+    assert!((x - stop).abs() < 0.05 * stop, "stopped at {x} m, want about {stop} m");
+}
+
+#[test]
 fn two_identical_runs_are_identical() {
     let spec =
         MillSpec { liner: Liner::SquareLifters { count: 8, height_m: 0.01, width_m: 0.01 }, ..MillSpec::default() };

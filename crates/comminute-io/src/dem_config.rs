@@ -60,7 +60,7 @@
 //! restitution = 0.35
 //! mu_s = 0.0
 //! mu_r = 0.0
-//! rolling = "none"           # edem | liggghts | none
+//! rolling = "none"           # edem | liggghts (cdt) | epsd2 | none
 //! [particle_material]
 //! shear_modulus_gpa = 10.0   # or young_gpa
 //! poisson = 0.3
@@ -526,6 +526,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
         rolling: match contact.rolling {
             RollingToml::Edem => RollingModel::Edem,
             RollingToml::Liggghts => RollingModel::Liggghts,
+            RollingToml::Epsd2 => RollingModel::Epsd2,
             RollingToml::None => RollingModel::None,
         },
         clip_normal: contact.clip_normal,
@@ -608,6 +609,10 @@ mod tests {
             other => panic!("{other:?}"),
         }
         assert!(!plain.periodic && !plain.cache_key().contains("periodic"));
+        match mill("rolling = \"epsd2\"\n").unwrap() {
+            DemConfig::Mill(m) => assert_eq!(m.rolling, crate::simulate_config::RollingToml::Epsd2),
+            other => panic!("{other:?}"),
+        }
         // One size in a list needs no fraction.
         assert!(mill("ball_sizes_mm = [25]\n").is_ok());
         // The example.

@@ -22,7 +22,7 @@
 //! # drum_stl = "drum.stl"     # `comminute dem run` only: an STL drum (relative to this file)
 //! # periodic = true           # no end plates: a slice of an endless mill (analytic drum only)
 //! # stl_scale_m_per_unit = 1.0  # in place of the liner: 1 for an STL in m, 0.001 in mm
-//! rolling = "edem"             # edem | liggghts | none
+//! rolling = "edem"             # edem | liggghts (cdt) | epsd2 | none
 //! warmup_revolutions = 2.0
 //! measure_revolutions = 3.0
 //! # [spectrum]                 # instead of DEM: spectra from another code
@@ -113,6 +113,8 @@ pub enum RollingToml {
     Edem,
     /// LIGGGHTS cdt.
     Liggghts,
+    /// LIGGGHTS epsd2 (elastic-plastic rolling spring).
+    Epsd2,
     /// None.
     None,
 }

@@ -87,6 +87,8 @@ pub enum RollingChoice {
     Edem,
     /// LIGGGHTS cdt: effective radius, relative angular velocity, elastic normal force.
     Liggghts,
+    /// LIGGGHTS epsd2: an elastic-plastic rolling spring (k_r = k_t R*^2) capped at mu_r |F_n| R*.
+    Epsd2,
     /// No rolling friction.
     None,
 }
@@ -345,6 +347,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         rolling: match a.rolling {
             RollingChoice::Edem => RollingModel::Edem,
             RollingChoice::Liggghts => RollingModel::Liggghts,
+            RollingChoice::Epsd2 => RollingModel::Epsd2,
             RollingChoice::None => RollingModel::None,
         },
         dt_s: a.dt_s,

@@ -104,6 +104,7 @@ pub fn mill_spec(m: &MillToml) -> MillSpec {
         rolling: match m.rolling {
             RollingToml::Edem => RollingModel::Edem,
             RollingToml::Liggghts => RollingModel::Liggghts,
+            RollingToml::Epsd2 => RollingModel::Epsd2,
             RollingToml::None => RollingModel::None,
         },
         restitution: m.restitution,
