@@ -557,7 +557,7 @@ impl World {
     fn ensure_neighbours_moved(&mut self, max_d2: f64) {
         let n = self.len();
         if self.skin == 0.0 {
-            self.skin = 0.2 * self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
+            self.skin = self.neighbour_skin();
         }
         let half = 0.5 * self.skin;
         if self.ref_pos.len() == n && max_d2 <= half * half {
@@ -615,6 +615,12 @@ impl World {
         self.rebuilds += 1;
     }
 
+    /// The neighbour-list skin (m): the one in use, or for the first build 0.2 of the largest
+    /// radius.
+    fn neighbour_skin(&self) -> f64 {
+        if self.skin > 0.0 { self.skin } else { 0.2 * self.radius.iter().fold(0.0_f64, |m, &r| m.max(r)) }
+    }
+
     /// The period along the drum axis (y) when the drum is periodic ([`Drum::periodic`]: no end
     /// plates): the world is the slice `0 <= y < L` of a long mill, repeated along the axis.
     pub fn period_y(&self) -> Option<f64> {
@@ -634,8 +640,7 @@ impl World {
             return bad("breakage is not available in a periodic drum (no end plates)".into());
         }
         let max_r = self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
-        let skin = if self.skin > 0.0 { self.skin } else { 0.2 * max_r };
-        let need = 2.0 * (2.0 * max_r + skin);
+        let need = 2.0 * (2.0 * max_r + self.neighbour_skin());
         if l <= need {
             return bad(format!(
                 "a periodic drum {l} m long is too short for particles of {} mm: it needs more than {need} m \

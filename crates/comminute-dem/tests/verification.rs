@@ -111,34 +111,12 @@ fn elastic_frictionless_cloud_conserves_energy() {
     assert!((e1 / e0 - 1.0).abs() < 1e-4, "energy drift {}", e1 / e0 - 1.0);
 }
 
-#[test]
-fn rolling_friction_decelerates_a_rolling_ball_at_five_sevenths_mu_r_g() {
-    // A ball rolling without slip on a plane under a constant rolling torque mu_r F_n R:
-    // m a = F_t, I alpha = -F_t R - tau  ->  a = -(5/7) mu_r g.
-    for rolling in [RollingModel::Edem, RollingModel::Liggghts] {
-        let p = params(0.35, 0.5, 0.1, rolling);
-        let mut w = World::new(5e-6, p, p);
-        w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
-        let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
-        let delta = (m * 9.81 / (4.0 / 3.0 * p.e_star * R.sqrt())).powf(2.0 / 3.0);
-        w.add_sphere(DVec3::new(0.0, 0.0, R - delta), DVec3::new(0.3, 0.0, 0.0), R, RHO, 0);
-        w.omega[0] = DVec3::new(0.0, 0.3 / R, 0.0);
-        w.run(2000).unwrap();
-        let v0 = w.vel[0].x;
-        w.run(20_000).unwrap();
-        let a = (w.vel[0].x - v0) / (20_000.0 * 5e-6);
-        let want = -5.0 / 7.0 * 0.1 * 9.81;
-        assert!((a / want - 1.0).abs() < 0.02, "{rolling:?}: a = {a}, want {want}");
-    }
-}
-
-#[test]
-fn epsd2_rolling_spring_decelerates_like_cdt_and_then_holds_the_ball() {
-    // At full mobilisation the EPSD2 spring torque is mu_r |F_n| R (the total normal force, which
-    // is the weight at rest): the same deceleration as the constant torque, a = -(5/7) mu_r g.
-    // Then the ball stops where a constant torque would stop it, and stays.
-    let p = params(0.35, 0.5, 0.1, RollingModel::Epsd2);
+/// A ball rolling without slip at 0.3 m/s on a plane (mu_r = 0.1, dt 5e-6 s) under the rolling
+/// model `rolling`: the world after 22,000 steps, and the deceleration measured over the last
+/// 20,000 of them.
+fn rolling_ball(rolling: RollingModel) -> (World, f64) {
     let dt = 5e-6;
+    let p = params(0.35, 0.5, 0.1, rolling);
     let mut w = World::new(dt, p, p);
     w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
     let m = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
@@ -149,6 +127,26 @@ fn epsd2_rolling_spring_decelerates_like_cdt_and_then_holds_the_ball() {
     let v0 = w.vel[0].x;
     w.run(20_000).unwrap();
     let a = (w.vel[0].x - v0) / (20_000.0 * dt);
+    (w, a)
+}
+
+#[test]
+fn rolling_friction_decelerates_a_rolling_ball_at_five_sevenths_mu_r_g() {
+    // A ball rolling without slip on a plane under a constant rolling torque mu_r F_n R:
+    // m a = F_t, I alpha = -F_t R - tau  ->  a = -(5/7) mu_r g.
+    for rolling in [RollingModel::Edem, RollingModel::Liggghts] {
+        let (_, a) = rolling_ball(rolling);
+        let want = -5.0 / 7.0 * 0.1 * 9.81;
+        assert!((a / want - 1.0).abs() < 0.02, "{rolling:?}: a = {a}, want {want}");
+    }
+}
+
+#[test]
+fn epsd2_rolling_spring_decelerates_like_cdt_and_then_holds_the_ball() {
+    // At full mobilisation the EPSD2 spring torque is mu_r |F_n| R (the total normal force, which
+    // is the weight at rest): the same deceleration as the constant torque, a = -(5/7) mu_r g.
+    // Then the ball stops where a constant torque would stop it, and stays.
+    let (mut w, a) = rolling_ball(RollingModel::Epsd2);
     let want = -5.0 / 7.0 * 0.1 * 9.81;
     assert!((a / want - 1.0).abs() < 0.02, "a = {a}, want {want}");
     // 0.3 m/s stops after about 0.44 s; run 0.6 s in all and watch the last 0.1 s.
