@@ -418,12 +418,16 @@ fn existing_snapshots(dir: &Path) -> usize {
     })
 }
 
+/// Reads a checkpoint written by `--checkpoint` (JSON); `what` completes "FILE: not ..." when
+/// it is not one of this kind.
+pub(crate) fn read_checkpoint<T: serde::de::DeserializeOwned>(p: &Path, what: &str) -> Result<T> {
+    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not {what}", p.display()))
+}
+
 /// Reads a mill checkpoint written by `--checkpoint`.
 fn read_mill_checkpoint(p: &Path) -> Result<MillCheckpoint> {
-    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    serde_json::from_str(&text).with_context(|| {
-        format!("{}: not a mill checkpoint written by `dem mill --checkpoint` (or `dem run` of a [mill])", p.display())
-    })
+    read_checkpoint(p, "a mill checkpoint written by `dem mill --checkpoint` (or `dem run` of a [mill])")
 }
 
 /// Runs a mill and writes/prints its results (shared by `dem mill` and `dem run`); `mill_json`
@@ -651,13 +655,10 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 bail!("--vtk-every-s is for mills in this version");
             }
             let start = match &a.resume {
-                Some(p) => {
-                    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-                    let w: comminute_dem::world::World = serde_json::from_str(&text).with_context(|| {
-                        format!("{}: not a checkpoint written by `dem run --checkpoint`", p.display())
-                    })?;
-                    Some(w)
-                }
+                Some(p) => Some(read_checkpoint::<comminute_dem::world::World>(
+                    p,
+                    "a checkpoint written by `dem run --checkpoint`",
+                )?),
                 None => None,
             };
             let r = comminute_dem::scene::run_scene_from(&scene, start, &mut |_| {})?;

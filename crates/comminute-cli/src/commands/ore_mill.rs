@@ -157,9 +157,7 @@ fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()>
 
 /// Reads an ore-mill checkpoint written by `--checkpoint`.
 fn read_checkpoint(p: &Path) -> Result<OreMillCheckpoint> {
-    let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    serde_json::from_str(&text)
-        .with_context(|| format!("{}: not an ore-mill checkpoint written by `dem run --checkpoint`", p.display()))
+    crate::commands::dem::read_checkpoint(p, "an ore-mill checkpoint written by `dem run --checkpoint`")
 }
 
 /// Runs the grind (or continues it from `files.resume` for the grinding time of `spec`),
