@@ -428,27 +428,50 @@ pub fn contact_point_offset_i(g: &ContactGeometry) -> DVec3 {
 #[inline]
 #[must_use]
 pub fn contact_force(g: &ContactGeometry, p: &PairParams, h: &mut ContactHistory, dt: f64) -> ContactForces {
+    contact_force_pred(g, p, h, dt, g.v_rel)
+}
+
+/// [`contact_force`] with the damping and friction powers taken against `v_pred`, the
+/// relative contact velocity predicted at the end of the step, instead of `g.v_rel` (the
+/// half-step velocity the forces use). The work a force evaluated at the half step does over the
+/// two half kicks it acts in is its dot product with the end-of-step velocity; with the half-step
+/// velocity the normal damping overstates the dissipation by a few % at dt ~ t_c / 25. So:
+/// normal `gamma_n (v_rel . n) (v_pred . n)` (clipped: `F_n,el (v_pred . n)`), sticking
+/// `gamma_t v_t . v_t,pred`, sliding `max(0, -F_t . v_t) (v_t . v_t,pred) / |v_t|^2`, each
+/// at least 0. With `v_pred = g.v_rel` these are the powers of [`contact_force`].
+#[inline(always)]
+#[must_use]
+pub(crate) fn contact_force_pred(
+    g: &ContactGeometry,
+    p: &PairParams,
+    h: &mut ContactHistory,
+    dt: f64,
+    v_pred: DVec3,
+) -> ContactForces {
     let n = g.normal;
     let delta = g.overlap;
     let m = g.m_eff;
 
-    // Normal and tangential relative velocity.
+    // Normal and tangential relative velocity, at the half step and predicted at the end.
     let v_sep = g.v_rel.dot(n); // > 0 while separating
     let vn = -v_sep; // approach speed d(delta)/dt
     let v_t = g.v_rel - v_sep * n;
+    let vp_sep = v_pred.dot(n);
+    let vp_t = v_pred - vp_sep * n;
 
-    // Stiffnesses and damping coefficients.
+    // Stiffnesses and damping coefficients. `sqrt(S m*)` is written `sqrt(S / s) sqrt(s m*)`
+    // with `s` the part that changes with the overlap, so one root per contact serves both.
     let (fn_el, k_t, gamma_n, gamma_t) = match p.normal {
         NormalModel::HertzMindlin => {
             let sqrt_rd = (g.r_eff * delta).sqrt();
             let s_n = 2.0 * p.e_star * sqrt_rd;
             let s_t = 8.0 * p.g_star * sqrt_rd;
-            let c = -TWO_SQRT_5_6 * p.beta;
-            ((2.0 / 3.0) * s_n * delta, s_t, c * (s_n * m).sqrt(), c * (s_t * m).sqrt())
+            let c = -TWO_SQRT_5_6 * p.beta * (sqrt_rd * m).sqrt();
+            ((2.0 / 3.0) * s_n * delta, s_t, c * (2.0 * p.e_star).sqrt(), c * (8.0 * p.g_star).sqrt())
         }
         NormalModel::LinearSpringDashpot { kn_n_per_m, kt_n_per_m } => {
-            let c = -2.0 * p.beta;
-            (kn_n_per_m * delta, kt_n_per_m, c * (m * kn_n_per_m).sqrt(), c * (m * kt_n_per_m).sqrt())
+            let c = -2.0 * p.beta * m.sqrt();
+            (kn_n_per_m * delta, kt_n_per_m, c * kn_n_per_m.sqrt(), c * kt_n_per_m.sqrt())
         }
     };
 
@@ -457,10 +480,11 @@ pub fn contact_force(g: &ContactGeometry, p: &PairParams, h: &mut ContactHistory
     let power_normal_w = if p.clip_normal && f_n < 0.0 {
         // The clip replaces the damping force gamma_n vn by -fn_el (vn < 0 here).
         f_n = 0.0;
-        -fn_el * vn
+        fn_el * vp_sep
     } else {
-        gamma_n * vn * vn
-    };
+        gamma_n * v_sep * vp_sep
+    }
+    .max(0.0);
 
     // Tangential history: rotate into the tangent plane, keeping the length.
     let mut xi = h.xi;
@@ -481,10 +505,13 @@ pub fn contact_force(g: &ContactGeometry, p: &PairParams, h: &mut ContactHistory
     let power_tangential_w = if sliding {
         f_t *= cap / ft2.sqrt();
         xi = if k_t > 0.0 { f_t * (-1.0 / k_t) } else { DVec3::ZERO };
-        (-f_t.dot(v_t)).max(0.0)
+        let at_half = (-f_t.dot(v_t)).max(0.0);
+        let vt2 = v_t.length_squared();
+        if vt2 > 1e-12 { at_half * v_t.dot(vp_t) / vt2 } else { at_half }
     } else {
-        gamma_t * v_t.length_squared()
-    };
+        gamma_t * v_t.dot(vp_t)
+    }
+    .max(0.0);
     h.xi = xi;
 
     // Rolling friction (M-36).

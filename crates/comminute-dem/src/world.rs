@@ -11,14 +11,16 @@
 
 use glam::DVec3;
 
-use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force};
+use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force_pred};
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
 use crate::mesh::{MESH_WALL_ID_BASE, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
 use crate::neighbor::{Pair, build_pairs_periodic, periodic_shift};
 use crate::spectrum::angle_from_bottom;
 use crate::team::Team;
-use crate::walls::{Drum, DrumPose, Plane, PreparedLifters, WALL_END_Y0, WALL_END_YL, WallContacts, axial_torque};
+use crate::walls::{
+    Drum, DrumPose, Plane, PreparedLifters, WALL_END_Y0, WALL_END_YL, WallContact, WallContacts, axial_torque,
+};
 
 /// Most simultaneous wall contacts tracked per particle.
 pub const MAX_WALL_CONTACTS: usize = 6;
@@ -156,6 +158,10 @@ struct BlockOut {
     /// The largest overlap of the block as a fraction of the smaller radius, and a particle of
     /// that contact.
     worst_overlap: (f64, u32),
+    /// Wall blocks: the contacts found by the queries, and for each particle with contacts (or
+    /// slots to free) its index in the block and its range in `wall_found`.
+    wall_found: Vec<WallContact>,
+    wall_spans: Vec<(u32, u32, u32)>,
 }
 
 /// The shell contact density ([`World::shell_histogram`]) is sampled at every this many steps
@@ -1116,6 +1122,7 @@ fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
 }
 
 /// The ball-ball pairs `k0..k0 + contacts.len()`.
+#[inline(never)]
 fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut BlockOut) {
     out.pair_hits.clear();
     out.events.clear();
@@ -1123,6 +1130,8 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
     let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
     let pairs = &ctx.pairs[k0..k0 + contacts.len()];
     let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
+    let mut touching = [(0u32, 0.0f64); PAIR_BLOCK];
+    let mut n_touching = 0;
     for (m, (&(i, j), c)) in pairs.iter().zip(contacts.iter_mut()).enumerate() {
         let (iu, ju) = (i as usize, j as usize);
         let mut d = pos[iu] - pos[ju];
@@ -1154,9 +1163,24 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
             }
             continue;
         }
-        let (vel, omega, vel_pred, omega_pred, mass) = (ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.mass);
+        touching[n_touching] = (m as u32, dist2);
+        n_touching += 1;
+    }
+    // The touching pairs, in pair order: a loop without the screening's unpredictable branch,
+    // whose contacts are independent of each other.
+    let (vel, omega, vel_pred, omega_pred, mass) = (ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.mass);
+    for &(m, dist2) in &touching[..n_touching] {
+        let m = m as usize;
+        let (i, j) = pairs[m];
+        let (iu, ju) = (i as usize, j as usize);
+        let c = &mut contacts[m];
+        let mut d = pos[iu] - pos[ju];
+        if let Some(shifts) = shifts {
+            d.y += shifts[m];
+        }
+        let reach = radius[iu] + radius[ju];
         let dist = dist2.sqrt();
-        let nrm = d / dist;
+        let nrm = d * (1.0 / dist);
         let overlap = reach - dist;
         let (ri, rj) = (radius[iu], radius[ju]);
         let ratio = overlap / ri.min(rj);
@@ -1182,8 +1206,7 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
             omega_j: omega[ju],
         };
         let params = pair_params(ctx.materials, ctx.ball_ball, ctx.material[iu], ctx.material[ju]);
-        let mut f = contact_force(&g, params, &mut c.history, dt);
-        end_of_step_powers(&mut f, nrm, v_rel, v_pred);
+        let f = contact_force_pred(&g, params, &mut c.history, dt, v_pred);
         let approach = -v_pred.dot(nrm);
         c.accumulate(&f, overlap, approach, dt);
         c.tau_i = f.rolling_torque_i;
@@ -1202,6 +1225,7 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
 }
 
 /// The wall contacts of the particles `i0..i0 + slots.len()`.
+#[inline(never)]
 fn wall_block(
     ctx: &ForceCtx<'_>,
     i0: usize,
@@ -1216,8 +1240,12 @@ fn wall_block(
     let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
         (ctx.pos, ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.radius, ctx.mass);
     let (drum, meshes, dt, t) = (ctx.drum, ctx.meshes, ctx.dt, ctx.t);
+    // First the queries: the particles with wall contacts, or with slots to free, and their
+    // contacts (in particle order); then their forces, in a loop of independent particles.
     let mut contacts = WallContacts::default();
-    for (m, (slots, busy)) in slots.iter_mut().zip(busy.iter_mut()).enumerate() {
+    out.wall_found.clear();
+    out.wall_spans.clear();
+    for (m, busy) in busy.iter().enumerate() {
         let i = i0 + m;
         contacts.clear();
         if let (Some(ds), Some(pose)) = (drum, &ctx.pose) {
@@ -1233,12 +1261,21 @@ fn wall_block(
             // Away from every wall, as in the previous step: nothing to do.
             continue;
         }
+        let start = out.wall_found.len() as u32;
+        out.wall_found.extend(contacts.iter().copied());
+        out.wall_spans.push((m as u32, start, out.wall_found.len() as u32));
+    }
+    let BlockOut { wall_found, wall_spans, wall_hits, events, angles, worst_overlap, .. } = out;
+    for &(m, start, end) in wall_spans.iter() {
+        let m = m as usize;
+        let (slots, busy) = (&mut slots[m], &mut busy[m]);
+        let i = i0 + m;
         let mut o = WallHit { i: i as u32, ..WallHit::default() };
         let params = wall_params(ctx.materials, ctx.ball_wall, ctx.material[i]);
         let couple = matches!(params.rolling, RollingModel::Liggghts | RollingModel::Epsd2);
         let mut n_angles = 0usize;
         let mut seen = 0u8;
-        for wc in contacts.iter() {
+        for wc in &wall_found[start as usize..end as usize] {
             let slot = match slots.iter().position(|s| s.wall_id == wc.wall_id) {
                 Some(s) => s,
                 None => match slots.iter().position(|s| s.wall_id == FREE) {
@@ -1252,8 +1289,8 @@ fn wall_block(
             };
             seen |= 1 << slot;
             let ri = radius[i];
-            if wc.overlap_m > out.worst_overlap.0 * ri {
-                out.worst_overlap = (wc.overlap_m / ri, i as u32);
+            if wc.overlap_m > worst_overlap.0 * ri {
+                *worst_overlap = (wc.overlap_m / ri, i as u32);
             }
             let nrm = wc.normal;
             let a = ri - 0.5 * wc.overlap_m;
@@ -1282,10 +1319,9 @@ fn wall_block(
                 // alone in any case. The power is recomputed below with the wall's rotation.
                 omega_j: DVec3::ZERO,
             };
-            let mut f = contact_force(&g, params, &mut c.history, dt);
+            let f = contact_force_pred(&g, params, &mut c.history, dt, v_pred);
             // LIGGGHTS' couple: the shell takes the reaction and the dissipation is the power
             // of the pair, -tau . (omega_i - Omega). EDEM: no reaction, -tau . omega_i.
-            end_of_step_powers(&mut f, nrm, v_rel, v_pred);
             let approach = -v_pred.dot(nrm);
             c.accumulate(&f, wc.overlap_m, approach, dt);
             if approach > 0.0 {
@@ -1313,7 +1349,7 @@ fn wall_block(
                     && n_angles < MAX_WALL_CONTACTS
                 {
                     let p = wc.contact_point;
-                    out.angles.push(angle_from_bottom([p.x, p.y, p.z], ds.omega.signum()));
+                    angles.push(angle_from_bottom([p.x, p.y, p.z], ds.omega.signum()));
                     n_angles += 1;
                 }
             }
@@ -1322,7 +1358,7 @@ fn wall_block(
         for (s, slot) in slots.iter_mut().enumerate() {
             if slot.wall_id != FREE && seen & (1 << s) == 0 {
                 if slot.contact.active {
-                    out.events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
+                    events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
                 }
                 *slot = WallSlot::default();
             }
@@ -1331,21 +1367,7 @@ fn wall_block(
             *busy = seen;
         }
         if o.contacts > 0 {
-            out.wall_hits.push(o);
+            wall_hits.push(o);
         }
     }
-}
-
-/// Re-evaluates the dissipation powers of a contact as `F . v(n+1)` instead of `F . v(n+1/2)`:
-/// the work a force evaluated at the half-step velocity does over the kicks of the step is its
-/// dot product with the end-of-step velocity, which the integrator reaches only after the
-/// force loop, so it is predicted with the previous step's accelerations. Without this the
-/// normal damping overstates the dissipation by a few % at dt ~ t_c / 25.
-#[inline]
-fn end_of_step_powers(f: &mut ContactForces, n: DVec3, v_half: DVec3, v_pred: DVec3) {
-    let ratio = |a: f64, b: f64, p: f64| if a.abs() > 1e-12 { p * b / a } else { p };
-    let (vn_h, vn_p) = (v_half.dot(n), v_pred.dot(n));
-    f.power_normal_w = ratio(vn_h * vn_h, vn_h * vn_p, f.power_normal_w).max(0.0);
-    let (vt_h, vt_p) = (v_half - n * vn_h, v_pred - n * vn_p);
-    f.power_tangential_w = ratio(vt_h.length_squared(), vt_h.dot(vt_p), f.power_tangential_w).max(0.0);
 }
