@@ -1119,6 +1119,29 @@ mod tests {
     }
 
     #[test]
+    fn skipping_the_wall_queries_of_particles_clear_of_the_walls_changes_nothing() {
+        // The lab mill with its lifters, settling and then turning; the second world has a plane
+        // far below the drum, which no ball reaches but which turns the skip off (every particle
+        // is queried at every step). The trajectories must agree bit for bit.
+        let spec = MillSpec { settle_s: 0.0, ..MillSpec::default() };
+        let mut skipping = spec.build().unwrap();
+        let mut querying = skipping.clone();
+        querying.planes.push(crate::walls::Plane::new(DVec3::new(0.0, 0.0, -10.0), DVec3::Z).unwrap());
+        for w in [&mut skipping, &mut querying] {
+            w.run(15_000).unwrap();
+            w.drum.as_mut().unwrap().omega = spec.omega();
+            w.run(5_000).unwrap();
+        }
+        let clear = skipping.wall_clear.iter().filter(|&&c| c).count();
+        assert!(clear > 100 && clear < skipping.len() - 50, "{clear} of {} balls clear of the walls", skipping.len());
+        assert!(querying.wall_clear.is_empty());
+        assert!(skipping.totals.wall_contact_steps > 500_000, "{}", skipping.totals.wall_contact_steps);
+        assert_eq!(skipping.pos, querying.pos);
+        assert_eq!(skipping.omega, querying.omega);
+        assert_eq!(skipping.totals, querying.totals);
+    }
+
+    #[test]
     fn mesh_inner_radius_counts_facets_by_their_chords() {
         let m = cylinder_mesh(0.075, 0.10, 48);
         let expected = 0.075 * (std::f64::consts::PI / 48.0).cos();

@@ -646,6 +646,20 @@ impl Drum {
         });
     }
 
+    /// Whether a sphere of radius `reach` (m) centred at `p_lab` cannot touch any wall of the
+    /// drum, whatever its angle: it lies inside the cylinder the lifter tops sweep (the shell
+    /// radius less the tallest bar) and, with end plates, clear of both. A drum without
+    /// analytic walls touches nothing.
+    #[inline]
+    pub(crate) fn clear_of_walls(&self, p_lab: DVec3, reach: f64) -> bool {
+        if !self.analytic_walls {
+            return true;
+        }
+        let inner = self.radius_m - self.max_lifter_height() - reach;
+        let radial = inner > 0.0 && p_lab.x * p_lab.x + p_lab.z * p_lab.z < inner * inner;
+        radial && (!self.end_plates || (p_lab.y > reach && self.length_m - p_lab.y > reach))
+    }
+
     /// The lifters' placements and geometries computed once, for many queries
     /// ([`Drum::add_contacts_prepared`]).
     pub(crate) fn prepare(&self) -> PreparedLifters {

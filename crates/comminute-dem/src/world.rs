@@ -201,6 +201,8 @@ struct ForceCtx<'a> {
     lifters: &'a PreparedLifters,
     planes: &'a [Plane],
     meshes: &'a [MeshWall],
+    /// [`World::wall_clear`] (empty: query every particle).
+    wall_clear: &'a [bool],
     histogram: bool,
     dt: f64,
     t: f64,
@@ -377,6 +379,11 @@ pub struct World {
     /// (rebuilt with the neighbour list, and whenever its length is off).
     #[serde(skip)]
     wall_busy: Vec<u8>,
+    /// Particles that cannot touch a wall until the next neighbour-list build (they were, at
+    /// the build, farther than their radius plus half the skin from every wall of the drum);
+    /// empty when unknown or when there are planes or meshes (every particle is then queried).
+    #[serde(skip)]
+    pub(crate) wall_clear: Vec<bool>,
     /// The lifters of the drum, prepared for the contact queries of one force evaluation.
     #[serde(skip)]
     lifters: PreparedLifters,
@@ -443,6 +450,7 @@ impl World {
             block_out: Vec::new(),
             pair_blocks: 0,
             wall_busy: Vec::new(),
+            wall_clear: Vec::new(),
             lifters: PreparedLifters::default(),
             threads: 1,
             team: TeamSlot(None),
@@ -619,6 +627,21 @@ impl World {
         self.pair_contacts = new_contacts;
         self.ref_pos = self.pos.clone();
         self.rebuilds += 1;
+        self.update_wall_clear();
+    }
+
+    /// [`World::wall_clear`] from the positions of the last neighbour build: a particle moves
+    /// less than half the skin before the next one, and the drum's walls (shell, lifter tops,
+    /// end plates) are the same at every angle.
+    fn update_wall_clear(&mut self) {
+        self.wall_clear.clear();
+        let Some(ds) = &self.drum else { return };
+        if !self.planes.is_empty() || !self.meshes.is_empty() || self.ref_pos.len() != self.len() {
+            return;
+        }
+        let half = 0.5 * self.skin;
+        self.wall_clear
+            .extend(self.ref_pos.iter().zip(&self.radius).map(|(&p, &r)| ds.drum.clear_of_walls(p, r + half)));
     }
 
     /// The neighbour-list skin (m): the one in use, or for the first build 0.2 of the largest
@@ -762,6 +785,7 @@ impl World {
             block_out,
             shell_histogram,
             lifters,
+            wall_clear,
             team,
             ..
         } = self;
@@ -784,6 +808,7 @@ impl World {
             lifters,
             planes,
             meshes,
+            wall_clear: if wall_clear.len() == n { wall_clear } else { &[] },
             histogram: shell_histogram.is_some() && self_steps.is_multiple_of(HISTOGRAM_EVERY),
             dt,
             t,
@@ -951,6 +976,8 @@ impl World {
             ))));
         }
         self.start_team()?;
+        // The drum, the walls or the skin may have been edited between runs.
+        self.update_wall_clear();
         // The kick factors follow the masses, which change within a run only by breakage (which
         // updates them); between runs the public fields may have been edited.
         self.update_kicks(0.5 * self.dt);
@@ -1245,8 +1272,12 @@ fn wall_block(
     let mut contacts = WallContacts::default();
     out.wall_found.clear();
     out.wall_spans.clear();
+    let clear = ctx.wall_clear.get(i0..i0 + busy.len());
     for (m, busy) in busy.iter().enumerate() {
         let i = i0 + m;
+        if *busy == 0 && clear.is_some_and(|c| c[m]) {
+            continue;
+        }
         contacts.clear();
         if let (Some(ds), Some(pose)) = (drum, &ctx.pose) {
             ds.drum.add_contacts_prepared(pos[i], radius[i], pose, ctx.lifters, &mut contacts);
