@@ -661,7 +661,7 @@ impl TriMesh {
 
     /// The contacts of a sphere of centre `p` (m, mesh frame) and radius `radius` with the mesh,
     /// after the reduction of the module docs, deepest first, handed to `emit` (mesh frame).
-    pub fn query(&self, p: DVec3, radius: f64, mut emit: impl FnMut(&MeshContact)) {
+    pub fn query(&self, p: DVec3, radius: f64, emit: impl FnMut(&MeshContact)) {
         let g = &self.grid;
         let (plo, phi) = (p - DVec3::splat(radius), p + DVec3::splat(radius));
         let up = g.upper();
@@ -684,12 +684,7 @@ impl TriMesh {
             (c, c)
         };
         let single = clo == chi;
-        let r2 = radius * radius;
-        // The first candidate apart: most queries have none or one, and filling the array costs
-        // as much as the rest of the query.
-        let mut first = Hit::EMPTY;
-        let mut more: Option<[Hit; MAX_HITS]> = None;
-        let mut n = 0usize;
+        let (r2, mut hits) = (radius * radius, Hits::new());
         for z in clo[2]..=chi[2] {
             for y in clo[1]..=chi[1] {
                 let row = g.index(0, y, z);
@@ -698,6 +693,56 @@ impl TriMesh {
                     for &t in &g.items[g.start[k] as usize..g.start[k + 1] as usize] {
                         let bx = &self.boxes[t as usize];
                         // Test each triangle once: in the first visited cell that lists it.
+                        if !single
+                            && (x != clo[0].max(bx.cell_lo[0])
+                                || y != clo[1].max(bx.cell_lo[1])
+                                || z != clo[2].max(bx.cell_lo[2]))
+                        {
+                            continue;
+                        }
+                        if let Some(hit) = self.hit(t, p, radius, r2, plo, phi) {
+                            hits.push(hit);
+                        }
+                    }
+                }
+            }
+        }
+        self.emit_hits(&mut hits, radius, emit);
+    }
+
+    /// The triangles a sphere of centre `p` (m, mesh frame) and radius `reach` may touch, for
+    /// [`TriMesh::query_among`]: those closer than `reach` (in the order of the grid walk),
+    /// appended to `out` once each. A sphere of radius `r`
+    /// whose centre is within `reach - r` of `p` touches none but these.
+    pub(crate) fn candidates(&self, p: DVec3, reach: f64, out: &mut Vec<u32>) {
+        let g = &self.grid;
+        let (plo, phi) = (p - DVec3::splat(reach), p + DVec3::splat(reach));
+        let up = g.upper();
+        if phi.x < g.origin.x
+            || phi.y < g.origin.y
+            || phi.z < g.origin.z
+            || plo.x > up.x
+            || plo.y > up.y
+            || plo.z > up.z
+            || !p.is_finite()
+        {
+            return;
+        }
+        let grow = reach - g.reach;
+        let (clo, chi) = if grow > 0.0 {
+            (g.cell_of(p - DVec3::splat(grow)), g.cell_of(p + DVec3::splat(grow)))
+        } else {
+            let c = g.cell_of(p);
+            (c, c)
+        };
+        let single = clo == chi;
+        for z in clo[2]..=chi[2] {
+            for y in clo[1]..=chi[1] {
+                let row = g.index(0, y, z);
+                for x in clo[0]..=chi[0] {
+                    let k = row + x as usize;
+                    for &t in &g.items[g.start[k] as usize..g.start[k + 1] as usize] {
+                        let bx = &self.boxes[t as usize];
                         if !single
                             && (x != clo[0].max(bx.cell_lo[0])
                                 || y != clo[1].max(bx.cell_lo[1])
@@ -715,51 +760,77 @@ impl TriMesh {
                             continue;
                         }
                         let tg = &self.geom[t as usize];
-                        let h = (p - tg.a).dot(tg.normal);
-                        if h.abs() >= radius {
-                            continue;
-                        }
-                        let (q, feature) = tg.closest_point(p);
-                        let (dist, normal, q) = if feature == Feature::Face {
-                            let side = if h < 0.0 { -tg.normal } else { tg.normal };
-                            (h.abs(), side, p - side * h.abs())
-                        } else {
-                            let d = p - q;
-                            let d2 = d.length_squared();
-                            if d2 >= r2 {
-                                continue;
-                            }
-                            let dist = d2.sqrt();
-                            let side = if h < 0.0 { -tg.normal } else { tg.normal };
-                            (dist, if dist > self.eps { d / dist } else { side }, q)
-                        };
-                        let hit = Hit { tri: t, q, dist, normal, feature, keep: true };
-                        if n == 0 {
-                            first = hit;
-                            n = 1;
-                            continue;
-                        }
-                        let hits = more.get_or_insert_with(|| {
-                            let mut a = [Hit::EMPTY; MAX_HITS];
-                            a[0] = first;
-                            a
-                        });
-                        if n < MAX_HITS {
-                            hits[n] = hit;
-                            n += 1;
-                        } else if let Some(w) = (0..n).max_by(|&a, &b| hits[a].dist.total_cmp(&hits[b].dist))
-                            && hits[w].dist > dist
+                        if (p - tg.a).dot(tg.normal).abs() < reach
+                            && tg.closest_point(p).0.distance_squared(p) < reach * reach
                         {
-                            hits[w] = hit;
+                            out.push(t);
                         }
                     }
                 }
             }
         }
-        match (n, more.as_mut()) {
+    }
+
+    /// [`TriMesh::query`] over the triangles `among` only (from [`TriMesh::candidates`], which
+    /// must hold every triangle the sphere touches): the same contacts, as the reduction does not
+    /// depend on the order the triangles are visited in.
+    pub(crate) fn query_among(&self, p: DVec3, radius: f64, among: &[u32], emit: impl FnMut(&MeshContact)) {
+        if among.is_empty() {
+            return;
+        }
+        let (plo, phi) = (p - DVec3::splat(radius), p + DVec3::splat(radius));
+        let (r2, mut hits) = (radius * radius, Hits::new());
+        for &t in among {
+            if let Some(hit) = self.hit(t, p, radius, r2, plo, phi) {
+                hits.push(hit);
+            }
+        }
+        self.emit_hits(&mut hits, radius, emit);
+    }
+
+    /// The candidate of triangle `t` for a sphere of centre `p` and radius `radius` (`r2` its
+    /// square, `plo`/`phi` the corners of its bounding cube), if it is closer than the radius.
+    #[inline]
+    fn hit(&self, t: u32, p: DVec3, radius: f64, r2: f64, plo: DVec3, phi: DVec3) -> Option<Hit> {
+        let bx = &self.boxes[t as usize];
+        if phi.x < bx.lo.x
+            || phi.y < bx.lo.y
+            || phi.z < bx.lo.z
+            || plo.x > bx.hi.x
+            || plo.y > bx.hi.y
+            || plo.z > bx.hi.z
+        {
+            return None;
+        }
+        let tg = &self.geom[t as usize];
+        let h = (p - tg.a).dot(tg.normal);
+        if h.abs() >= radius {
+            return None;
+        }
+        let (q, feature) = tg.closest_point(p);
+        let (dist, normal, q) = if feature == Feature::Face {
+            let side = if h < 0.0 { -tg.normal } else { tg.normal };
+            (h.abs(), side, p - side * h.abs())
+        } else {
+            let d = p - q;
+            let d2 = d.length_squared();
+            if d2 >= r2 {
+                return None;
+            }
+            let dist = d2.sqrt();
+            let side = if h < 0.0 { -tg.normal } else { tg.normal };
+            (dist, if dist > self.eps { d / dist } else { side }, q)
+        };
+        Some(Hit { tri: t, q, dist, normal, feature, keep: true })
+    }
+
+    /// The contacts of the candidates collected in `hits`, reduced (see the module docs).
+    #[inline]
+    fn emit_hits(&self, hits: &mut Hits, radius: f64, mut emit: impl FnMut(&MeshContact)) {
+        match (hits.n, hits.more.as_mut()) {
             (0, _) => {}
-            (1, _) => emit(&first.contact(radius, self.patch[first.tri as usize])),
-            (_, Some(hits)) => self.reduce(&mut hits[..n], radius, emit),
+            (1, _) => emit(&hits.first.contact(radius, self.patch[hits.first.tri as usize])),
+            (n, Some(more)) => self.reduce(&mut more[..n], radius, emit),
             (_, None) => unreachable!("two or more candidates are in the array"),
         }
     }
@@ -839,6 +910,44 @@ impl Hit {
             normal: self.normal,
             point: self.q,
             feature: self.feature,
+        }
+    }
+}
+
+/// The candidates of one query: the first apart (most queries have none or one, and filling
+/// the array costs as much as the rest of the query), at most [`MAX_HITS`] (the closest).
+struct Hits {
+    first: Hit,
+    more: Option<[Hit; MAX_HITS]>,
+    n: usize,
+}
+
+impl Hits {
+    #[inline]
+    fn new() -> Self {
+        Self { first: Hit::EMPTY, more: None, n: 0 }
+    }
+
+    #[inline]
+    fn push(&mut self, hit: Hit) {
+        if self.n == 0 {
+            self.first = hit;
+            self.n = 1;
+            return;
+        }
+        let first = self.first;
+        let hits = self.more.get_or_insert_with(|| {
+            let mut a = [Hit::EMPTY; MAX_HITS];
+            a[0] = first;
+            a
+        });
+        if self.n < MAX_HITS {
+            hits[self.n] = hit;
+            self.n += 1;
+        } else if let Some(w) = (0..self.n).max_by(|&a, &b| hits[a].dist.total_cmp(&hits[b].dist))
+            && hits[w].dist > hit.dist
+        {
+            hits[w] = hit;
         }
     }
 }
@@ -945,6 +1054,61 @@ impl MeshWall {
         }
     }
 
+    /// The mesh-frame point of the lab point `p_lab` (see [`MeshWall::add_contacts`] for `drum`
+    /// and `time_s`).
+    #[inline]
+    pub(crate) fn mesh_frame_point(&self, p_lab: DVec3, drum: Option<&DrumPose>, time_s: f64) -> DVec3 {
+        match (self.motion, drum) {
+            (MeshMotion::Rotating, Some(pose)) => pose.to_drum(p_lab),
+            _ => p_lab - self.displacement(time_s),
+        }
+    }
+
+    /// [`MeshWall::add_contacts`] over the triangles `among` only (from [`TriMesh::candidates`]
+    /// at a mesh-frame point close enough: see [`TriMesh::query_among`]); the same contacts.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn add_contacts_among(
+        &self,
+        p_lab: DVec3,
+        radius: f64,
+        drum: Option<&DrumPose>,
+        time_s: f64,
+        id_base: u32,
+        among: &[u32],
+        out: &mut WallContacts,
+    ) {
+        if among.is_empty() {
+            return;
+        }
+        match (self.motion, drum) {
+            (MeshMotion::Rotating, Some(pose)) => self.mesh.query_among(pose.to_drum(p_lab), radius, among, |c| {
+                let contact_point = pose.to_lab(c.point);
+                out.push(WallContact {
+                    wall_id: id_base + c.local_id,
+                    overlap_m: c.overlap_m,
+                    normal: pose.to_lab(c.normal),
+                    contact_point,
+                    wall_velocity: pose.wall_velocity(contact_point),
+                });
+            }),
+            _ => {
+                let (shift, v) = match self.motion {
+                    MeshMotion::Rotating => (DVec3::ZERO, DVec3::ZERO),
+                    MeshMotion::Translating { velocity_m_s, .. } => (self.displacement(time_s), velocity_m_s),
+                };
+                self.mesh.query_among(p_lab - shift, radius, among, |c| {
+                    out.push(WallContact {
+                        wall_id: id_base + c.local_id,
+                        overlap_m: c.overlap_m,
+                        normal: c.normal,
+                        contact_point: c.point + shift,
+                        wall_velocity: v,
+                    });
+                });
+            }
+        }
+    }
+
     fn push_translated(&self, p: DVec3, radius: f64, shift: DVec3, v: DVec3, id_base: u32, out: &mut WallContacts) {
         self.mesh.query(p - shift, radius, |c| {
             out.push(WallContact {
@@ -1009,6 +1173,70 @@ pub(crate) fn is_rotating_mesh_id(meshes: &[MeshWall], wall_id: u32, has_drum: b
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The lab mill's drum (0.30 m x 0.30 m, 8 square lifters 10 mm high and wide, end caps) as
+    /// a mesh.
+    fn lab_drum_mesh() -> TriMesh {
+        let drum = crate::walls::Drum::with_square_lifters(0.30, 0.30, 8, 0.010, 0.010).unwrap();
+        let (v, t) = drum.triangulate(0.0, 96);
+        TriMesh::new(v.into_iter().map(DVec3::from_array).collect(), t).unwrap()
+    }
+
+    fn contacts(m: &TriMesh, p: DVec3, r: f64, among: Option<&[u32]>) -> Vec<MeshContact> {
+        let mut out = Vec::new();
+        match among {
+            Some(a) => m.query_among(p, r, a, |c| out.push(*c)),
+            None => m.query(p, r, |c| out.push(*c)),
+        }
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// The candidates at a point, with a margin, hold every contact of a sphere whose centre
+        /// has moved less than the margin: `query_among` over them finds exactly what `query`
+        /// finds (near the shell, the lifters, their corners and the end caps).
+        #[test]
+        fn candidates_within_a_margin_give_the_contacts_of_the_full_query(
+            angle in 0.0..std::f64::consts::TAU,
+            radial in 0.10..0.15f64,
+            y in -0.005..0.305f64,
+            r in 0.004..0.02f64,
+            margin in 0.0..0.004f64,
+            dir in (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64),
+            frac in 0.0..1.0f64,
+        ) {
+            let m = lab_drum_mesh();
+            let p0 = DVec3::new(radial * angle.cos(), y, radial * angle.sin());
+            let mut among = Vec::new();
+            m.candidates(p0, r + margin, &mut among);
+            let d = DVec3::new(dir.0, dir.1, dir.2);
+            let off = if d.length() > 1e-9 { d.normalize() * (margin * frac) } else { DVec3::ZERO };
+            let p = p0 + off;
+            let full = contacts(&m, p, r, None);
+            prop_assert_eq!(contacts(&m, p, r, Some(&among)), full);
+        }
+    }
+
+    #[test]
+    fn candidates_list_the_triangles_near_a_point_only() {
+        let m = lab_drum_mesh();
+        let mut among = Vec::new();
+        // On the axis, mid-length: nothing within 10 cm.
+        m.candidates(DVec3::new(0.0, 0.15, 0.0), 0.10, &mut among);
+        assert!(among.is_empty());
+        // Resting on the shell between two lifters, away from the ends: a few shell facets.
+        let p = DVec3::new(0.0, 0.15, -0.15 + 0.0124);
+        m.candidates(p, 0.0125 + 0.0025, &mut among);
+        assert!(!among.is_empty() && among.len() < 12, "{among:?}");
+        let mut sorted = among.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), among.len(), "each triangle once");
+        assert!(!contacts(&m, p, 0.0125, Some(&among)).is_empty());
+    }
 
     fn tri(a: DVec3, b: DVec3, c: DVec3) -> TriGeom {
         TriGeom { a, b, c, ab: b - a, ac: c - a, normal: (b - a).cross(c - a).normalize() }

@@ -1142,6 +1142,24 @@ mod tests {
     }
 
     #[test]
+    fn mesh_candidates_are_rebuilt_when_the_drum_has_turned_too_far() {
+        let spec = MillSpec { settle_s: 0.0, drum_mesh: Some(cylinder_mesh(0.075, 0.10, 48)), ..small_smooth_mill() };
+        let mut w = spec.build().unwrap();
+        w.run(200).unwrap();
+        assert!(w.mesh_candidates.built && w.mesh_candidates_fresh());
+        let built_at = w.mesh_candidates.theta;
+        // Half the skin at the largest distance from the axis is the most the drum may turn.
+        let turn = 0.5 * w.neighbour_skin() / w.mesh_candidates.r_max;
+        w.drum.as_mut().unwrap().theta = built_at + 0.9 * turn;
+        assert!(w.mesh_candidates_fresh());
+        w.drum.as_mut().unwrap().theta = built_at + 1.1 * turn;
+        assert!(!w.mesh_candidates_fresh());
+        w.run(1).unwrap();
+        assert!(w.mesh_candidates_fresh());
+        assert!(w.mesh_candidates.theta > built_at + turn);
+    }
+
+    #[test]
     fn mesh_inner_radius_counts_facets_by_their_chords() {
         let m = cylinder_mesh(0.075, 0.10, 48);
         let expected = 0.075 * (std::f64::consts::PI / 48.0).cos();

@@ -14,7 +14,7 @@ use glam::DVec3;
 use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force_pred};
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
-use crate::mesh::{MESH_WALL_ID_BASE, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
+use crate::mesh::{MESH_WALL_ID_BASE, MeshMotion, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
 use crate::neighbor::{Pair, build_pairs_periodic, periodic_shift};
 use crate::spectrum::angle_from_bottom;
 use crate::team::Team;
@@ -203,6 +203,9 @@ struct ForceCtx<'a> {
     meshes: &'a [MeshWall],
     /// [`World::wall_clear`] (empty: query every particle).
     wall_clear: &'a [bool],
+    /// [`MeshCandidates::start`] and [`MeshCandidates::tris`] when fresh (`None`: query the
+    /// meshes' grids).
+    mesh_candidates: Option<(&'a [u32], &'a [u32])>,
     histogram: bool,
     dt: f64,
     t: f64,
@@ -258,6 +261,23 @@ fn wall_params<'a>(table: &'a Option<MaterialTable>, default: &'a PairParams, mi
         Some(t) => &t.wall[mi as usize],
         None => default,
     }
+}
+
+/// The triangles of each mesh that each particle may touch until the next neighbour build
+/// (or until the meshes have moved too far: see [`World::mesh_candidates_fresh`]), so that a
+/// wall query visits a few triangles instead of the grid cells around the particle.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct MeshCandidates {
+    /// The triangles of particle `i` and mesh `m` are `tris[start[i * n_meshes + m] ..
+    /// start[i * n_meshes + m + 1]]`.
+    start: Vec<u32>,
+    tris: Vec<u32>,
+    /// The drum angle (rad) and the world time (s) of the build.
+    pub(crate) theta: f64,
+    time: f64,
+    /// The largest distance of a particle from the drum axis at the build (m).
+    pub(crate) r_max: f64,
+    pub(crate) built: bool,
 }
 
 /// A rotating drum and its angle.
@@ -384,6 +404,9 @@ pub struct World {
     /// empty when unknown or when there are planes or meshes (every particle is then queried).
     #[serde(skip)]
     pub(crate) wall_clear: Vec<bool>,
+    /// The mesh triangles near each particle (derived, rebuilt when stale).
+    #[serde(skip)]
+    pub(crate) mesh_candidates: MeshCandidates,
     /// The lifters of the drum, prepared for the contact queries of one force evaluation.
     #[serde(skip)]
     lifters: PreparedLifters,
@@ -451,6 +474,7 @@ impl World {
             pair_blocks: 0,
             wall_busy: Vec::new(),
             wall_clear: Vec::new(),
+            mesh_candidates: MeshCandidates::default(),
             lifters: PreparedLifters::default(),
             threads: 1,
             team: TeamSlot(None),
@@ -627,26 +651,81 @@ impl World {
         self.pair_contacts = new_contacts;
         self.ref_pos = self.pos.clone();
         self.rebuilds += 1;
+        self.refresh_wall_caches();
+    }
+
+    /// The mesh candidates and [`World::wall_clear`], from the positions of the last neighbour
+    /// build.
+    fn refresh_wall_caches(&mut self) {
+        self.build_mesh_candidates();
         self.update_wall_clear();
     }
 
+    /// [`World::mesh_candidates`] at the positions of the last neighbour build, the current drum
+    /// angle and time: the triangles within the particle's radius plus the skin. Half the skin
+    /// covers the particle's motion until the next build, the other half the meshes' motion
+    /// until [`World::mesh_candidates_fresh`] says they are stale.
+    fn build_mesh_candidates(&mut self) {
+        let mc = &mut self.mesh_candidates;
+        mc.built = false;
+        mc.start.clear();
+        mc.tris.clear();
+        if self.meshes.is_empty() || self.ref_pos.len() != self.pos.len() || self.skin <= 0.0 {
+            return;
+        }
+        let pose = self.drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega));
+        mc.start.push(0);
+        for (p, r) in self.ref_pos.iter().zip(&self.radius) {
+            for m in &self.meshes {
+                let q = m.mesh_frame_point(*p, pose.as_ref(), self.time);
+                m.mesh.candidates(q, r + self.skin, &mut mc.tris);
+                mc.start.push(mc.tris.len() as u32);
+            }
+        }
+        mc.theta = pose.map_or(0.0, |p| p.theta());
+        mc.time = self.time;
+        mc.r_max = self.ref_pos.iter().fold(0.0_f64, |m, p| m.max((p.x * p.x + p.z * p.z).sqrt()));
+        mc.built = true;
+    }
+
+    /// Whether the mesh candidates still hold every triangle a particle can touch: a particle
+    /// is within half the skin of its position at the last neighbour build, and the meshes have
+    /// moved less than half the skin since the candidates were built (a rotating mesh: the
+    /// angle turned times the largest distance from the axis; a translating one: its speed
+    /// times the time elapsed).
+    pub(crate) fn mesh_candidates_fresh(&self) -> bool {
+        let mc = &self.mesh_candidates;
+        if !mc.built || mc.start.len() != self.len() * self.meshes.len() + 1 {
+            return false;
+        }
+        let half = 0.5 * self.skin;
+        let theta = self.drum.as_ref().map_or(0.0, |ds| ds.theta);
+        self.meshes.iter().all(|m| match m.motion {
+            MeshMotion::Rotating => (theta - mc.theta).abs() * mc.r_max <= half,
+            MeshMotion::Translating { velocity_m_s, .. } => velocity_m_s.length() * (self.time - mc.time).abs() <= half,
+        })
+    }
+
     /// [`World::wall_clear`] from the positions of the last neighbour build: a particle moves
-    /// less than half the skin before the next one, and the drum's walls (shell, lifter tops,
-    /// end plates) are the same at every angle.
+    /// less than half the skin before the next one, the drum's walls (shell, lifter tops, end
+    /// plates) are the same at every angle, and the mesh candidates cover the meshes' motion.
     fn update_wall_clear(&mut self) {
         self.wall_clear.clear();
-        let Some(ds) = &self.drum else { return };
-        if !self.planes.is_empty() || !self.meshes.is_empty() || self.ref_pos.len() != self.len() {
+        let nm = self.meshes.len();
+        if !self.planes.is_empty() || self.ref_pos.len() != self.len() || (nm > 0 && !self.mesh_candidates.built) {
             return;
         }
         let half = 0.5 * self.skin;
-        self.wall_clear
-            .extend(self.ref_pos.iter().zip(&self.radius).map(|(&p, &r)| ds.drum.clear_of_walls(p, r + half)));
+        let (drum, start) = (&self.drum, &self.mesh_candidates.start);
+        self.wall_clear.extend(self.ref_pos.iter().zip(&self.radius).enumerate().map(|(i, (&p, &r))| {
+            drum.as_ref().is_none_or(|ds| ds.drum.clear_of_walls(p, r + half))
+                && (nm == 0 || start[i * nm] == start[(i + 1) * nm])
+        }));
     }
 
     /// The neighbour-list skin (m): the one in use, or for the first build 0.2 of the largest
     /// radius.
-    fn neighbour_skin(&self) -> f64 {
+    pub(crate) fn neighbour_skin(&self) -> f64 {
         if self.skin > 0.0 { self.skin } else { 0.2 * self.radius.iter().fold(0.0_f64, |m, &r| m.max(r)) }
     }
 
@@ -757,6 +836,9 @@ impl World {
         if let Some(ds) = &self.drum {
             self.lifters = ds.drum.prepare();
         }
+        if !self.meshes.is_empty() && !self.mesh_candidates_fresh() {
+            self.refresh_wall_caches();
+        }
         let n_pairs = self.pairs.len();
         let pair_blocks = n_pairs.div_ceil(PAIR_BLOCK);
         let blocks = pair_blocks + n.div_ceil(WALL_BLOCK);
@@ -786,6 +868,7 @@ impl World {
             shell_histogram,
             lifters,
             wall_clear,
+            mesh_candidates,
             team,
             ..
         } = self;
@@ -809,6 +892,7 @@ impl World {
             planes,
             meshes,
             wall_clear: if wall_clear.len() == n { wall_clear } else { &[] },
+            mesh_candidates: mesh_candidates.built.then_some((&mesh_candidates.start[..], &mesh_candidates.tris[..])),
             histogram: shell_histogram.is_some() && self_steps.is_multiple_of(HISTOGRAM_EVERY),
             dt,
             t,
@@ -977,7 +1061,7 @@ impl World {
         }
         self.start_team()?;
         // The drum, the walls or the skin may have been edited between runs.
-        self.update_wall_clear();
+        self.refresh_wall_caches();
         // The kick factors follow the masses, which change within a run only by breakage (which
         // updates them); between runs the public fields may have been edited.
         self.update_kicks(0.5 * self.dt);
@@ -1286,7 +1370,17 @@ fn wall_block(
             plane.contacts(pos[i], radius[i], 1000 + pk as u32, &mut contacts);
         }
         if !meshes.is_empty() {
-            add_mesh_contacts(meshes, pos[i], radius[i], ctx.pose.as_ref(), t, &mut contacts);
+            match ctx.mesh_candidates {
+                Some((start, tris)) => {
+                    let (nm, mut base) = (meshes.len(), MESH_WALL_ID_BASE);
+                    for (k, mw) in meshes.iter().enumerate() {
+                        let among = &tris[start[i * nm + k] as usize..start[i * nm + k + 1] as usize];
+                        mw.add_contacts_among(pos[i], radius[i], ctx.pose.as_ref(), t, base, among, &mut contacts);
+                        base += mw.mesh.id_span();
+                    }
+                }
+                None => add_mesh_contacts(meshes, pos[i], radius[i], ctx.pose.as_ref(), t, &mut contacts),
+            }
         }
         if contacts.is_empty() && *busy == 0 {
             // Away from every wall, as in the previous step: nothing to do.
