@@ -1094,25 +1094,7 @@ impl World {
         // previous forces, for the energy accounting (the forces themselves use the half-step
         // velocities, as LIGGGHTS' nve/sphere does), and the largest displacement since the last
         // neighbour build.
-        let mut max_d2 = if self.ref_pos.len() == self.len() { 0.0_f64 } else { f64::INFINITY };
-        let refs = if self.ref_pos.len() == self.len() { &self.ref_pos[..] } else { &[] };
-        for (k, (((v, w), x), (f, (tq, kick)))) in self
-            .vel
-            .iter_mut()
-            .zip(self.omega.iter_mut())
-            .zip(self.pos.iter_mut())
-            .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
-            .enumerate()
-        {
-            *v += *f * kick[0];
-            *w += *tq * kick[1];
-            *x += *v * dt;
-            self.vel_pred[k] = *v + *f * kick[0];
-            self.omega_pred[k] = *w + *tq * kick[1];
-            if let Some(r) = refs.get(k) {
-                max_d2 = max_d2.max(x.distance_squared(*r));
-            }
-        }
+        let max_d2 = self.kick_and_drift(dt);
         if let Some(d) = &mut self.drum {
             d.theta += d.omega * self.dt;
         }
@@ -1137,20 +1119,80 @@ impl World {
         }
         self.compute_forces();
         self.check_overlaps()?;
-        for ((v, w), (f, (tq, k))) in self
-            .vel
-            .iter_mut()
-            .zip(self.omega.iter_mut())
-            .zip(self.force.iter().zip(self.torque.iter().zip(&self.kick)))
-        {
-            *v += *f * k[0];
-            *w += *tq * k[1];
-        }
+        self.second_kick();
         self.book_rolling_work();
         if self.steps.is_multiple_of(256) {
             self.check()?;
         }
         Ok(())
+    }
+
+    /// The first half kick and the drift, in one pass, with the end-of-step velocities predicted
+    /// with the previous forces (for the energy accounting; the forces themselves use the
+    /// half-step velocities); returns the largest squared displacement since the last neighbour
+    /// build (`INFINITY` when unknown). Large worlds share the particles out among the world's
+    /// threads in chunks; every particle is updated alone, so the result does not depend on it.
+    fn kick_and_drift(&mut self, dt: f64) -> f64 {
+        let n = self.len();
+        let known = self.ref_pos.len() == n;
+        let chunk = self.integration_chunk();
+        let jobs: Vec<_> = self
+            .vel
+            .chunks_mut(chunk)
+            .zip(self.omega.chunks_mut(chunk))
+            .zip(self.pos.chunks_mut(chunk))
+            .zip(self.vel_pred.chunks_mut(chunk).zip(self.omega_pred.chunks_mut(chunk)))
+            .enumerate()
+            .map(|(c, (((v, w), x), (vp, wp)))| (c * chunk, v, w, x, vp, wp, 0.0_f64))
+            .collect();
+        let (force, torque, kick, refs) = (&self.force, &self.torque, &self.kick, &self.ref_pos);
+        let jobs = for_each_job(&self.team.0, jobs, |(k0, v, w, x, vp, wp, max_d2)| {
+            let ks = *k0..*k0 + v.len();
+            let (force, torque, kick) = (&force[ks.clone()], &torque[ks.clone()], &kick[ks.clone()]);
+            let refs = if known { &refs[ks] } else { &[] };
+            for (m, ((v, w), (x, (vp, wp)))) in
+                v.iter_mut().zip(w.iter_mut()).zip(x.iter_mut().zip(vp.iter_mut().zip(wp.iter_mut()))).enumerate()
+            {
+                let (f, tq, kk) = (force[m], torque[m], kick[m]);
+                *v += f * kk[0];
+                *w += tq * kk[1];
+                *x += *v * dt;
+                *vp = *v + f * kk[0];
+                *wp = *w + tq * kk[1];
+                if let Some(r) = refs.get(m) {
+                    *max_d2 = max_d2.max(x.distance_squared(*r));
+                }
+            }
+        });
+        if known { jobs.iter().fold(0.0_f64, |m, j| m.max(j.6)) } else { f64::INFINITY }
+    }
+
+    /// The second half kick, shared out like [`World::kick_and_drift`].
+    fn second_kick(&mut self) {
+        let chunk = self.integration_chunk();
+        let jobs: Vec<_> = self.vel.chunks_mut(chunk).zip(self.omega.chunks_mut(chunk)).enumerate().collect();
+        let (force, torque, kick) = (&self.force, &self.torque, &self.kick);
+        for_each_job(&self.team.0, jobs, |(c, (v, w))| {
+            let ks = *c * chunk..*c * chunk + v.len();
+            for ((v, w), (f, (tq, kk))) in v
+                .iter_mut()
+                .zip(w.iter_mut())
+                .zip(force[ks.clone()].iter().zip(torque[ks.clone()].iter().zip(&kick[ks])))
+            {
+                *v += *f * kk[0];
+                *w += *tq * kk[1];
+            }
+        });
+    }
+
+    /// Particles per chunk of the integration: all of them below [`PARALLEL_INTEGRATION_MIN`]
+    /// particles or on one thread, else four chunks per thread.
+    fn integration_chunk(&self) -> usize {
+        let n = self.len().max(1);
+        match &self.team.0 {
+            Some(team) if n >= PARALLEL_INTEGRATION_MIN => n.div_ceil(4 * team.threads()),
+            _ => n,
+        }
     }
 
     /// The half-kick factors `h / m` and `h / I` of every particle (the same divisions as in
@@ -1221,6 +1263,33 @@ impl World {
             }
         }
         Ok(())
+    }
+}
+
+/// Below this many particles the integration runs on the calling thread alone (handing a few
+/// microseconds of work to the other threads costs more than it saves).
+pub const PARALLEL_INTEGRATION_MIN: usize = 4096;
+
+/// Runs `f` on every job, on the team's threads when there is a team (each job taken by one
+/// thread through an atomic counter), and returns the jobs.
+fn for_each_job<J: Send>(team: &Option<Team>, mut jobs: Vec<J>, f: impl Fn(&mut J) + Sync) -> Vec<J> {
+    match team {
+        Some(team) if jobs.len() > 1 => {
+            let cells: Vec<std::sync::Mutex<J>> = jobs.into_iter().map(std::sync::Mutex::new).collect();
+            let next = std::sync::atomic::AtomicUsize::new(0);
+            team.broadcast(&|_| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(cell) = cells.get(k) else { break };
+                    f(&mut cell.lock().unwrap_or_else(|e| e.into_inner()));
+                }
+            });
+            cells.into_iter().map(|c| c.into_inner().unwrap_or_else(|e| e.into_inner())).collect()
+        }
+        _ => {
+            jobs.iter_mut().for_each(&f);
+            jobs
+        }
     }
 }
 

@@ -205,6 +205,28 @@ fn results_do_not_depend_on_the_number_of_threads() {
 }
 
 #[test]
+fn results_of_a_large_world_do_not_depend_on_the_number_of_threads() {
+    // Above PARALLEL_INTEGRATION_MIN particles the kicks and the drift are shared out among
+    // the threads too: a 0.45 m mill of 10 mm balls (about 5,000) in their insertion lattice,
+    // each thrown at about 0.5 m/s in its own direction, 1200 steps.
+    let spec = MillSpec { diameter_m: 0.45, length_m: 0.2, ball_diameter_m: 0.010, ..MillSpec::default() };
+    let run = |threads: usize| {
+        let mut w = MillSpec { threads, ..spec.clone() }.build().unwrap();
+        assert!(w.len() > comminute_dem::world::PARALLEL_INTEGRATION_MIN, "{} balls", w.len());
+        for (k, v) in w.vel.iter_mut().enumerate() {
+            let a = k as f64;
+            *v = 0.5 * DVec3::new(a.sin(), (2.0 * a).cos(), (3.0 * a).sin());
+        }
+        w.run(1200).unwrap();
+        (w.pos.clone(), w.vel.clone(), w.omega.clone(), w.totals)
+    };
+    let (a, b, c) = (run(1), run(2), run(3));
+    assert!(a.3.wall_contact_steps > 0 && a.3.pair_contact_steps > 0, "the test needs contacts: {:?}", a.3);
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+}
+
+#[test]
 fn a_run_resumed_from_a_checkpoint_follows_the_uninterrupted_trajectory() {
     let spec = MillSpec::default();
     let start = || {
