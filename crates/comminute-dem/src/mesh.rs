@@ -180,6 +180,19 @@ struct TriBox {
     cell_lo: [u32; 3],
 }
 
+impl TriBox {
+    /// Whether the box meets the axis-aligned box from `lo` to `hi`.
+    #[inline]
+    fn meets(&self, lo: DVec3, hi: DVec3) -> bool {
+        !(hi.x < self.lo.x
+            || hi.y < self.lo.y
+            || hi.z < self.lo.z
+            || lo.x > self.hi.x
+            || lo.y > self.hi.y
+            || lo.z > self.hi.z)
+    }
+}
+
 impl TriGeom {
     /// Closest point of the triangle to `p`, and the feature it lies on (Ericson's Voronoi-region
     /// walk, Real-Time Collision Detection 5.1.5).
@@ -662,59 +675,39 @@ impl TriMesh {
     /// The contacts of a sphere of centre `p` (m, mesh frame) and radius `radius` with the mesh,
     /// after the reduction of the module docs, deepest first, handed to `emit` (mesh frame).
     pub fn query(&self, p: DVec3, radius: f64, emit: impl FnMut(&MeshContact)) {
-        let g = &self.grid;
         let (plo, phi) = (p - DVec3::splat(radius), p + DVec3::splat(radius));
-        let up = g.upper();
-        if phi.x < g.origin.x
-            || phi.y < g.origin.y
-            || phi.z < g.origin.z
-            || plo.x > up.x
-            || plo.y > up.y
-            || plo.z > up.z
-            || !p.is_finite()
-        {
-            return;
-        }
-        // One cell when the radius is within the grid's reach, else the cells around.
-        let shrink = radius - g.reach;
-        let (clo, chi) = if shrink > 0.0 {
-            (g.cell_of(p - DVec3::splat(shrink)), g.cell_of(p + DVec3::splat(shrink)))
-        } else {
-            let c = g.cell_of(p);
-            (c, c)
-        };
-        let single = clo == chi;
         let (r2, mut hits) = (radius * radius, Hits::new());
-        for z in clo[2]..=chi[2] {
-            for y in clo[1]..=chi[1] {
-                let row = g.index(0, y, z);
-                for x in clo[0]..=chi[0] {
-                    let k = row + x as usize;
-                    for &t in &g.items[g.start[k] as usize..g.start[k + 1] as usize] {
-                        let bx = &self.boxes[t as usize];
-                        // Test each triangle once: in the first visited cell that lists it.
-                        if !single
-                            && (x != clo[0].max(bx.cell_lo[0])
-                                || y != clo[1].max(bx.cell_lo[1])
-                                || z != clo[2].max(bx.cell_lo[2]))
-                        {
-                            continue;
-                        }
-                        if let Some(hit) = self.hit(t, p, radius, r2, plo, phi) {
-                            hits.push(hit);
-                        }
-                    }
-                }
+        self.walk(p, radius, |t| {
+            if let Some(hit) = self.hit(t, p, radius, r2, plo, phi) {
+                hits.push(hit);
             }
-        }
+        });
         self.emit_hits(&mut hits, radius, emit);
     }
 
     /// The triangles a sphere of centre `p` (m, mesh frame) and radius `reach` may touch, for
     /// [`TriMesh::query_among`]: those closer than `reach` (in the order of the grid walk),
-    /// appended to `out` once each. A sphere of radius `r`
-    /// whose centre is within `reach - r` of `p` touches none but these.
+    /// appended to `out` once each. A sphere of radius `r` whose centre is within `reach - r` of
+    /// `p` touches none but these.
     pub(crate) fn candidates(&self, p: DVec3, reach: f64, out: &mut Vec<u32>) {
+        let (plo, phi) = (p - DVec3::splat(reach), p + DVec3::splat(reach));
+        self.walk(p, reach, |t| {
+            if self.boxes[t as usize].meets(plo, phi) {
+                let tg = &self.geom[t as usize];
+                if (p - tg.a).dot(tg.normal).abs() < reach && tg.closest_point(p).0.distance_squared(p) < reach * reach
+                {
+                    out.push(t);
+                }
+            }
+        });
+    }
+
+    /// Visits once each triangle the grid lists near a sphere of centre `p` and radius `reach`
+    /// (every triangle within `reach` is among them): the cell of the centre when the radius is
+    /// within the grid's reach, else the cells around, each triangle in the first visited cell
+    /// that lists it. Nothing when the sphere's cube misses the grid.
+    #[inline]
+    fn walk(&self, p: DVec3, reach: f64, mut visit: impl FnMut(u32)) {
         let g = &self.grid;
         let (plo, phi) = (p - DVec3::splat(reach), p + DVec3::splat(reach));
         let up = g.upper();
@@ -743,27 +736,12 @@ impl TriMesh {
                     let k = row + x as usize;
                     for &t in &g.items[g.start[k] as usize..g.start[k + 1] as usize] {
                         let bx = &self.boxes[t as usize];
-                        if !single
-                            && (x != clo[0].max(bx.cell_lo[0])
-                                || y != clo[1].max(bx.cell_lo[1])
-                                || z != clo[2].max(bx.cell_lo[2]))
+                        if single
+                            || (x == clo[0].max(bx.cell_lo[0])
+                                && y == clo[1].max(bx.cell_lo[1])
+                                && z == clo[2].max(bx.cell_lo[2]))
                         {
-                            continue;
-                        }
-                        if phi.x < bx.lo.x
-                            || phi.y < bx.lo.y
-                            || phi.z < bx.lo.z
-                            || plo.x > bx.hi.x
-                            || plo.y > bx.hi.y
-                            || plo.z > bx.hi.z
-                        {
-                            continue;
-                        }
-                        let tg = &self.geom[t as usize];
-                        if (p - tg.a).dot(tg.normal).abs() < reach
-                            && tg.closest_point(p).0.distance_squared(p) < reach * reach
-                        {
-                            out.push(t);
+                            visit(t);
                         }
                     }
                 }
@@ -792,14 +770,7 @@ impl TriMesh {
     /// square, `plo`/`phi` the corners of its bounding cube), if it is closer than the radius.
     #[inline]
     fn hit(&self, t: u32, p: DVec3, radius: f64, r2: f64, plo: DVec3, phi: DVec3) -> Option<Hit> {
-        let bx = &self.boxes[t as usize];
-        if phi.x < bx.lo.x
-            || phi.y < bx.lo.y
-            || phi.z < bx.lo.z
-            || plo.x > bx.hi.x
-            || plo.y > bx.hi.y
-            || plo.z > bx.hi.z
-        {
+        if !self.boxes[t as usize].meets(plo, phi) {
             return None;
         }
         let tg = &self.geom[t as usize];
@@ -1034,24 +1005,7 @@ impl MeshWall {
         id_base: u32,
         out: &mut WallContacts,
     ) {
-        match self.motion {
-            MeshMotion::Rotating => match drum {
-                Some(pose) => self.mesh.query(pose.to_drum(p_lab), radius, |c| {
-                    let contact_point = pose.to_lab(c.point);
-                    out.push(WallContact {
-                        wall_id: id_base + c.local_id,
-                        overlap_m: c.overlap_m,
-                        normal: pose.to_lab(c.normal),
-                        contact_point,
-                        wall_velocity: pose.wall_velocity(contact_point),
-                    });
-                }),
-                None => self.push_translated(p_lab, radius, DVec3::ZERO, DVec3::ZERO, id_base, out),
-            },
-            MeshMotion::Translating { velocity_m_s, .. } => {
-                self.push_translated(p_lab, radius, self.displacement(time_s), velocity_m_s, id_base, out)
-            }
-        }
+        self.add_contacts_from(p_lab, radius, drum, time_s, id_base, None, out);
     }
 
     /// The mesh-frame point of the lab point `p_lab` (see [`MeshWall::add_contacts`] for `drum`
@@ -1077,11 +1031,33 @@ impl MeshWall {
         among: &[u32],
         out: &mut WallContacts,
     ) {
-        if among.is_empty() {
-            return;
+        if !among.is_empty() {
+            self.add_contacts_from(p_lab, radius, drum, time_s, id_base, Some(among), out);
+        }
+    }
+
+    /// The contacts of the query over every triangle (`among = None`) or over `among`, placed in
+    /// the lab frame.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn add_contacts_from(
+        &self,
+        p_lab: DVec3,
+        radius: f64,
+        drum: Option<&DrumPose>,
+        time_s: f64,
+        id_base: u32,
+        among: Option<&[u32]>,
+        out: &mut WallContacts,
+    ) {
+        fn query(mesh: &TriMesh, q: DVec3, radius: f64, among: Option<&[u32]>, emit: impl FnMut(&MeshContact)) {
+            match among {
+                Some(a) => mesh.query_among(q, radius, a, emit),
+                None => mesh.query(q, radius, emit),
+            }
         }
         match (self.motion, drum) {
-            (MeshMotion::Rotating, Some(pose)) => self.mesh.query_among(pose.to_drum(p_lab), radius, among, |c| {
+            (MeshMotion::Rotating, Some(pose)) => query(&self.mesh, pose.to_drum(p_lab), radius, among, |c| {
                 let contact_point = pose.to_lab(c.point);
                 out.push(WallContact {
                     wall_id: id_base + c.local_id,
@@ -1092,11 +1068,12 @@ impl MeshWall {
                 });
             }),
             _ => {
+                // A rotating mesh without a drum rests at `theta = 0`: no shift, no motion.
                 let (shift, v) = match self.motion {
                     MeshMotion::Rotating => (DVec3::ZERO, DVec3::ZERO),
                     MeshMotion::Translating { velocity_m_s, .. } => (self.displacement(time_s), velocity_m_s),
                 };
-                self.mesh.query_among(p_lab - shift, radius, among, |c| {
+                query(&self.mesh, p_lab - shift, radius, among, |c| {
                     out.push(WallContact {
                         wall_id: id_base + c.local_id,
                         overlap_m: c.overlap_m,
@@ -1107,18 +1084,6 @@ impl MeshWall {
                 });
             }
         }
-    }
-
-    fn push_translated(&self, p: DVec3, radius: f64, shift: DVec3, v: DVec3, id_base: u32, out: &mut WallContacts) {
-        self.mesh.query(p - shift, radius, |c| {
-            out.push(WallContact {
-                wall_id: id_base + c.local_id,
-                overlap_m: c.overlap_m,
-                normal: c.normal,
-                contact_point: c.point + shift,
-                wall_velocity: v,
-            });
-        });
     }
 }
 
