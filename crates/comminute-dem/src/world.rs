@@ -899,16 +899,16 @@ impl World {
         };
         {
             let mut outs = block_out.iter_mut();
-            let mut jobs: Vec<std::sync::Mutex<Job<'_>>> = Vec::with_capacity(blocks);
+            let mut jobs: Vec<Padded<std::sync::Mutex<Job<'_>>>> = Vec::with_capacity(blocks);
             for (b, contacts) in pair_contacts.chunks_mut(PAIR_BLOCK).enumerate() {
                 let out = outs.next().expect("a block output per block");
-                jobs.push(std::sync::Mutex::new(Job::Pairs { k0: b * PAIR_BLOCK, contacts, out }));
+                jobs.push(Padded(std::sync::Mutex::new(Job::Pairs { k0: b * PAIR_BLOCK, contacts, out })));
             }
             for (b, (slots, busy)) in
                 wall_slots.chunks_mut(WALL_BLOCK).zip(wall_busy.chunks_mut(WALL_BLOCK)).enumerate()
             {
                 let out = outs.next().expect("a block output per block");
-                jobs.push(std::sync::Mutex::new(Job::Walls { i0: b * WALL_BLOCK, slots, busy, out }));
+                jobs.push(Padded(std::sync::Mutex::new(Job::Walls { i0: b * WALL_BLOCK, slots, busy, out })));
             }
             match &team.0 {
                 Some(team) => {
@@ -1266,6 +1266,24 @@ impl World {
     }
 }
 
+/// A value on cache lines of its own: the job locks that the threads take in turn do not share
+/// a line (each lock would otherwise move its neighbours' line between the cores).
+#[repr(align(128))]
+struct Padded<T>(T);
+
+impl<T> std::ops::Deref for Padded<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
+impl<T> std::ops::DerefMut for Padded<T> {
+    fn deref_mut(&mut self) -> &mut T {
+        &mut self.0
+    }
+}
+
 /// Below this many particles the integration runs on the calling thread alone (handing a few
 /// microseconds of work to the other threads costs more than it saves).
 pub const PARALLEL_INTEGRATION_MIN: usize = 4096;
@@ -1275,7 +1293,8 @@ pub const PARALLEL_INTEGRATION_MIN: usize = 4096;
 fn for_each_job<J: Send>(team: &Option<Team>, mut jobs: Vec<J>, f: impl Fn(&mut J) + Sync) -> Vec<J> {
     match team {
         Some(team) if jobs.len() > 1 => {
-            let cells: Vec<std::sync::Mutex<J>> = jobs.into_iter().map(std::sync::Mutex::new).collect();
+            let cells: Vec<Padded<std::sync::Mutex<J>>> =
+                jobs.into_iter().map(|j| Padded(std::sync::Mutex::new(j))).collect();
             let next = std::sync::atomic::AtomicUsize::new(0);
             team.broadcast(&|_| {
                 loop {
@@ -1284,7 +1303,7 @@ fn for_each_job<J: Send>(team: &Option<Team>, mut jobs: Vec<J>, f: impl Fn(&mut 
                     f(&mut cell.lock().unwrap_or_else(|e| e.into_inner()));
                 }
             });
-            cells.into_iter().map(|c| c.into_inner().unwrap_or_else(|e| e.into_inner())).collect()
+            cells.into_iter().map(|c| c.0.into_inner().unwrap_or_else(|e| e.into_inner())).collect()
         }
         _ => {
             jobs.iter_mut().for_each(&f);
