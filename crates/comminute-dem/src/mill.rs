@@ -1160,6 +1160,29 @@ mod tests {
     }
 
     #[test]
+    fn mesh_candidates_are_kept_across_runs_until_the_walls_change() {
+        let spec = MillSpec { settle_s: 0.0, drum_mesh: Some(cylinder_mesh(0.075, 0.10, 48)), ..small_smooth_mill() };
+        let mut w = spec.build().unwrap();
+        w.run(50).unwrap();
+        let builds = w.mesh_candidates.builds;
+        // A new run on the same walls keeps them (a mill advances in chunks, each a run).
+        w.run(0).unwrap();
+        assert_eq!(w.mesh_candidates.builds, builds);
+        // A different mesh, a changed drum or a new radius rebuilds them.
+        w.meshes[0].mesh = cylinder_mesh(0.075, 0.10, 96);
+        w.run(0).unwrap();
+        assert_eq!(w.mesh_candidates.builds, builds + 1);
+        w.drum.as_mut().unwrap().drum.length_m *= 1.01;
+        w.run(0).unwrap();
+        assert_eq!(w.mesh_candidates.builds, builds + 2);
+        w.radius[0] *= 0.99;
+        w.run(0).unwrap();
+        assert_eq!(w.mesh_candidates.builds, builds + 3);
+        w.run(0).unwrap();
+        assert_eq!(w.mesh_candidates.builds, builds + 3);
+    }
+
+    #[test]
     fn mesh_inner_radius_counts_facets_by_their_chords() {
         let m = cylinder_mesh(0.075, 0.10, 48);
         let expected = 0.075 * (std::f64::consts::PI / 48.0).cos();

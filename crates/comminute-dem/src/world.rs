@@ -278,6 +278,22 @@ pub(crate) struct MeshCandidates {
     /// The largest distance of a particle from the drum axis at the build (m).
     pub(crate) r_max: f64,
     pub(crate) built: bool,
+    /// Builds so far.
+    pub(crate) builds: u64,
+}
+
+/// What the wall caches ([`World::wall_clear`], [`World::mesh_candidates`]) were built from: a
+/// run keeps them when this is unchanged (the fields are public and may be edited between runs).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct WallCacheKey {
+    n: usize,
+    /// A fingerprint of the radii.
+    radii: u64,
+    skin: f64,
+    drum: Option<Drum>,
+    planes: usize,
+    /// A fingerprint of each mesh: its motion, vertices and triangles.
+    meshes: Vec<u64>,
 }
 
 /// A rotating drum and its angle.
@@ -407,6 +423,9 @@ pub struct World {
     /// The mesh triangles near each particle (derived, rebuilt when stale).
     #[serde(skip)]
     pub(crate) mesh_candidates: MeshCandidates,
+    /// The inputs the wall caches were built from (`None`: not built).
+    #[serde(skip)]
+    wall_cache_key: Option<WallCacheKey>,
     /// The lifters of the drum, prepared for the contact queries of one force evaluation.
     #[serde(skip)]
     lifters: PreparedLifters,
@@ -475,6 +494,7 @@ impl World {
             wall_busy: Vec::new(),
             wall_clear: Vec::new(),
             mesh_candidates: MeshCandidates::default(),
+            wall_cache_key: None,
             lifters: PreparedLifters::default(),
             threads: 1,
             team: TeamSlot(None),
@@ -659,6 +679,54 @@ impl World {
     fn refresh_wall_caches(&mut self) {
         self.build_mesh_candidates();
         self.update_wall_clear();
+        self.wall_cache_key = Some(self.wall_cache_key());
+    }
+
+    /// The wall caches as a run starts: kept when the walls, the skin and the particle count are
+    /// those they were built from and the mesh candidates are still fresh (a mill advances in
+    /// chunks of steps, each a run), rebuilt otherwise. Either way the contacts are the same.
+    fn ensure_wall_caches(&mut self) {
+        let fresh = self.meshes.is_empty() || self.mesh_candidates_fresh();
+        if !(fresh && self.wall_cache_key.as_ref().is_some_and(|k| *k == self.wall_cache_key())) {
+            self.refresh_wall_caches();
+        }
+    }
+
+    /// What the wall caches depend on, now.
+    fn wall_cache_key(&self) -> WallCacheKey {
+        use std::hash::{Hash, Hasher};
+        let meshes = self
+            .meshes
+            .iter()
+            .map(|m| {
+                let mut h = std::collections::hash_map::DefaultHasher::new();
+                match m.motion {
+                    MeshMotion::Rotating => 0u8.hash(&mut h),
+                    MeshMotion::Translating { velocity_m_s, offset_m } => {
+                        1u8.hash(&mut h);
+                        velocity_m_s.to_array().map(f64::to_bits).hash(&mut h);
+                        offset_m.to_array().map(f64::to_bits).hash(&mut h);
+                    }
+                }
+                for v in m.mesh.vertices() {
+                    v.to_array().map(f64::to_bits).hash(&mut h);
+                }
+                m.mesh.triangles().hash(&mut h);
+                h.finish()
+            })
+            .collect();
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        for r in &self.radius {
+            r.to_bits().hash(&mut h);
+        }
+        WallCacheKey {
+            n: self.len(),
+            radii: h.finish(),
+            skin: self.skin,
+            drum: self.drum.as_ref().map(|ds| ds.drum.clone()),
+            planes: self.planes.len(),
+            meshes,
+        }
     }
 
     /// [`World::mesh_candidates`] at the positions of the last neighbour build, the current drum
@@ -686,6 +754,7 @@ impl World {
         mc.time = self.time;
         mc.r_max = self.ref_pos.iter().fold(0.0_f64, |m, p| m.max((p.x * p.x + p.z * p.z).sqrt()));
         mc.built = true;
+        mc.builds += 1;
     }
 
     /// Whether the mesh candidates still hold every triangle a particle can touch: a particle
@@ -1061,7 +1130,7 @@ impl World {
         }
         self.start_team()?;
         // The drum, the walls or the skin may have been edited between runs.
-        self.refresh_wall_caches();
+        self.ensure_wall_caches();
         // The kick factors follow the masses, which change within a run only by breakage (which
         // updates them); between runs the public fields may have been edited.
         self.update_kicks(0.5 * self.dt);
