@@ -679,17 +679,20 @@ impl World {
     fn refresh_wall_caches(&mut self) {
         self.build_mesh_candidates();
         self.update_wall_clear();
-        self.wall_cache_key = Some(self.wall_cache_key());
     }
 
     /// The wall caches as a run starts: kept when the walls, the skin and the particle count are
     /// those they were built from and the mesh candidates are still fresh (a mill advances in
     /// chunks of steps, each a run), rebuilt otherwise. Either way the contacts are the same.
+    /// The key is taken here only: within a run the walls do not change, and the caches that
+    /// neighbour builds refresh keep being built from them.
     fn ensure_wall_caches(&mut self) {
+        let key = self.wall_cache_key();
         let fresh = self.meshes.is_empty() || self.mesh_candidates_fresh();
-        if !(fresh && self.wall_cache_key.as_ref().is_some_and(|k| *k == self.wall_cache_key())) {
+        if !(fresh && self.wall_cache_key.as_ref() == Some(&key)) {
             self.refresh_wall_caches();
         }
+        self.wall_cache_key = Some(key);
     }
 
     /// What the wall caches depend on, now.
@@ -722,7 +725,7 @@ impl World {
         WallCacheKey {
             n: self.len(),
             radii: h.finish(),
-            skin: self.skin,
+            skin: self.neighbour_skin(),
             drum: self.drum.as_ref().map(|ds| ds.drum.clone()),
             planes: self.planes.len(),
             meshes,
