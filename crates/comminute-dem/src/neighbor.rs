@@ -149,16 +149,21 @@ pub fn periodic_shift(dy: f64, l: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// Uniform numbers in [0, 1) from a fixed-seed linear congruential generator.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut s = seed;
+        move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     #[test]
     fn matches_brute_force() {
         // A deterministic pseudo-random cloud.
         let n = 300;
         let mut pos = Vec::new();
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(12345u64);
         for _ in 0..n {
             pos.push(DVec3::new(rnd(), rnd() * 0.5, rnd() * 0.3));
         }
@@ -181,11 +186,7 @@ mod tests {
     #[test]
     fn matches_brute_force_with_a_size_ratio_of_twenty() {
         // A few 25 mm balls among many 1.25 mm fines, and a sparse far-away particle.
-        let mut s = 777u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(777u64);
         let (mut pos, mut radius) = (Vec::new(), Vec::new());
         for k in 0..1500 {
             pos.push(DVec3::new(rnd(), rnd(), rnd()) * 0.1);
@@ -211,11 +212,7 @@ mod tests {
 
     #[test]
     fn periodic_matches_brute_force_with_nearest_images() {
-        let mut s = 4242u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(4242u64);
         // A slice 0.11 m long; some positions a little outside it (between rebuilds).
         let l = 0.11;
         let (mut pos, mut radius) = (Vec::new(), Vec::new());
