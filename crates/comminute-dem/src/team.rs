@@ -7,9 +7,11 @@
 //! [`SPIN_BEFORE_SLEEP`] without work, e.g. between two `World::run` calls.
 //!
 //! [`Team::broadcast`] runs one closure on the calling thread and on every worker and returns
-//! when all of them have finished it. Which thread does which part of the work is left to the
-//! closure (the world's force loop hands out blocks through an atomic counter, each block writing
-//! its own output), so results never depend on the number of threads.
+//! when all of them have finished it. [`phases`] shares two lists of work items out over a
+//! broadcast: each item has a preferred thread, so that a thread works on the same particles
+//! and contacts from step to step (they stay in its core's cache: at a few hundred balls,
+//! moving them between cores costs more than the work), and is run exactly once, writing only
+//! itself, so that results never depend on the number of threads.
 
 use std::cell::UnsafeCell;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -228,6 +230,238 @@ fn worker(s: &Shared, who: usize) {
     }
 }
 
+/// A value on cache lines of its own (flags and counters that different threads write do not
+/// share a line, which the cores would otherwise pass back and forth).
+#[repr(align(128))]
+#[derive(Debug, Default)]
+pub(crate) struct Padded<T>(pub(crate) T);
+
+impl<T> std::ops::Deref for Padded<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
+impl<T> std::ops::DerefMut for Padded<T> {
+    fn deref_mut(&mut self) -> &mut T {
+        &mut self.0
+    }
+}
+
+/// A raw pointer to the items of a phase, shared by the team's threads (see [`phases`]).
+struct Items<T>(*mut T, usize);
+
+// SAFETY: through the pointer, an item is mutated by one thread only (the one that claimed it,
+// see [`Phase`]), i.e. it is sent to that thread: `T: Send` suffices. Items are read by other
+// threads only once finished, through [`Finished::get`], which requires `A: Sync`.
+unsafe impl<T: Send> Send for Items<T> {}
+unsafe impl<T: Send> Sync for Items<T> {}
+
+/// How long a thread done with its share of a phase waits for a thread that has joined but not
+/// finished before it takes that thread's items that have not been started (the other thread
+/// was descheduled on a busy machine). Taking them earlier, whenever a thread finishes first,
+/// would move their data between the cores' caches at every step.
+const STEAL_AFTER: Duration = Duration::from_micros(20);
+
+/// Spins before a waiting thread starts yielding its core.
+const SPINS_BEFORE_YIELD: u32 = 1 << 14;
+
+/// The state of one item of a phase.
+#[derive(Default)]
+struct Slot {
+    /// A thread has taken the item (exactly one wins the swap).
+    claimed: AtomicBool,
+    /// Its run is over (released by the thread that ran it).
+    finished: AtomicBool,
+}
+
+/// The claims of one phase: each item is run by exactly one thread.
+struct Phase {
+    slots: Vec<Padded<Slot>>,
+    /// The threads that have started the phase.
+    arrived: Vec<Padded<AtomicBool>>,
+    done: Padded<AtomicUsize>,
+}
+
+/// Marks an item finished when its run ends, even by a panic (other threads wait for it).
+struct Finish<'a>(&'a Slot, &'a AtomicUsize);
+
+impl Drop for Finish<'_> {
+    fn drop(&mut self) {
+        self.0.finished.store(true, Ordering::Release);
+        self.1.fetch_add(1, Ordering::Release);
+    }
+}
+
+impl Phase {
+    fn new(n: usize, threads: usize) -> Self {
+        Self {
+            slots: (0..n).map(|_| Padded(Slot::default())).collect(),
+            arrived: (0..threads).map(|_| Padded(AtomicBool::new(false))).collect(),
+            done: Padded(AtomicUsize::new(0)),
+        }
+    }
+
+    /// Runs item `k` if no thread has taken it; whether this thread did.
+    fn take(&self, k: usize, run: &mut dyn FnMut(usize)) -> bool {
+        let slot = &self.slots[k];
+        if slot.claimed.load(Ordering::Relaxed) || slot.claimed.swap(true, Ordering::Acquire) {
+            return false;
+        }
+        let _finish = Finish(slot, &self.done);
+        run(k);
+        true
+    }
+
+    /// Runs thread `who`'s share of the items (those `owner` gives it, in order), then those of
+    /// the threads that have not started the phase (from the back: owners work from the front).
+    fn run_own(&self, who: usize, owner: &(dyn Fn(usize) -> usize + Sync), run: &mut dyn FnMut(usize)) {
+        let n = self.slots.len();
+        self.arrived[who.min(self.arrived.len() - 1)].store(true, Ordering::Relaxed);
+        for k in (0..n).filter(|&k| owner(k) == who) {
+            self.take(k, run);
+        }
+        for k in (0..n).rev() {
+            if !self.arrived.get(owner(k)).is_some_and(|a| a.load(Ordering::Relaxed)) {
+                self.take(k, run);
+            }
+        }
+    }
+
+    /// Waits until every item is finished, taking the items not yet started by a thread that
+    /// is late by [`STEAL_AFTER`].
+    fn finish(&self, run: &mut dyn FnMut(usize)) {
+        let n = self.slots.len();
+        let mut spins = 0u32;
+        let mut since: Option<Instant> = None;
+        while self.done.load(Ordering::Acquire) < n {
+            spins = spins.saturating_add(1);
+            if spins.is_multiple_of(64) && since.get_or_insert_with(Instant::now).elapsed() > STEAL_AFTER {
+                for k in (0..n).rev() {
+                    self.take(k, run);
+                }
+            }
+            pause(spins);
+        }
+    }
+
+    /// Waits until item `k` is finished, running it here if no thread has taken it.
+    fn wait_for(&self, k: usize, run: &mut dyn FnMut(usize)) {
+        let mut spins = 0u32;
+        while !self.slots[k].finished.load(Ordering::Acquire) {
+            if !self.slots[k].claimed.load(Ordering::Relaxed) {
+                self.take(k, run);
+            }
+            spins = spins.saturating_add(1);
+            pause(spins);
+        }
+    }
+}
+
+/// One round of a wait: spin, and after [`SPINS_BEFORE_YIELD`] rounds give the core away (the
+/// thread waited for was descheduled on a busy machine).
+fn pause(spins: u32) {
+    if spins > SPINS_BEFORE_YIELD {
+        std::thread::yield_now();
+    } else {
+        std::hint::spin_loop();
+    }
+}
+
+/// The items of a first phase as the second phase of [`phases`] sees them: each readable once
+/// it is finished.
+pub(crate) struct Finished<'s, A> {
+    inner: FinishedInner<'s, A>,
+}
+
+enum FinishedInner<'s, A> {
+    /// Without a team: the first phase is over.
+    Done(&'s [A]),
+    /// On the team: items are read as they finish.
+    Running { items: &'s Items<A>, phase: &'s Phase, first: &'s (dyn Fn(&mut A) + Sync) },
+}
+
+impl<A: Sync> Finished<'_, A> {
+    /// Item `k` of the first phase, once finished (this waits for it, or runs it if no thread
+    /// has started it).
+    pub(crate) fn get(&self, k: usize) -> &A {
+        match &self.inner {
+            FinishedInner::Done(a) => &a[k],
+            FinishedInner::Running { items, phase, first } => {
+                assert!(k < items.1, "item {k} of {}", items.1);
+                // SAFETY: the item is mutated only by the thread that claimed it, inside
+                // `take`; we hold no reference to it while we may be that thread.
+                phase.wait_for(k, &mut |k| first(unsafe { &mut *items.0.add(k) }));
+                // SAFETY: finished (acquired after its runner's release): no thread mutates it
+                // any more in this broadcast.
+                unsafe { &*items.0.add(k) }
+            }
+        }
+    }
+
+    /// Items of the first phase.
+    pub(crate) fn len(&self) -> usize {
+        match &self.inner {
+            FinishedInner::Done(a) => a.len(),
+            FinishedInner::Running { items, .. } => items.1,
+        }
+    }
+}
+
+/// Runs `first` on every item of `a` and `second` on every item of `b`; an item of `b` reads
+/// the items of `a` it needs through [`Finished::get`], which waits for them (there is no
+/// barrier between the phases: a thread goes on with its share of `b` while others finish their
+/// share of `a`). On the team's threads, in one broadcast, or on this thread alone (all of `a`
+/// first) without a team. Item `k` of `a` is run preferably by thread `a_owner(k)` (of `b`:
+/// `b_owner(k)`), so that a thread keeps working on the same data from step to step; see
+/// [`Phase`] for the items of late threads. Each item is run exactly once and on its own, so
+/// that, when items write only themselves, the outcome does not depend on which thread ran
+/// what.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn phases<A: Send + Sync, B: Send>(
+    team: Option<&Team>,
+    a: &mut [A],
+    a_owner: &(dyn Fn(usize) -> usize + Sync),
+    first: &(dyn Fn(&mut A) + Sync),
+    b: &mut [B],
+    b_owner: &(dyn Fn(usize) -> usize + Sync),
+    second: &(dyn Fn(&mut B, &Finished<'_, A>) + Sync),
+) {
+    let Some(team) = team.filter(|t| t.threads() > 1) else {
+        a.iter_mut().for_each(first);
+        let done = Finished { inner: FinishedInner::Done(a) };
+        b.iter_mut().for_each(|x| second(x, &done));
+        return;
+    };
+    let (pa, pb) = (Phase::new(a.len(), team.threads()), Phase::new(b.len(), team.threads()));
+    let ia = Items(a.as_mut_ptr(), a.len());
+    let ib = Items(b.as_mut_ptr(), b.len());
+    let (ia, ib, pa, pb) = (&ia, &ib, &pa, &pb);
+    team.broadcast(&|who| {
+        // SAFETY (both closures): item `k` is reached only by the thread that claimed it (the
+        // claim is an atomic swap that one thread wins), and read by others only once finished.
+        let mut run_a = |k: usize| first(unsafe { &mut *ia.0.add(k) });
+        let finished = Finished { inner: FinishedInner::Running { items: ia, phase: pa, first } };
+        let mut run_b = |k: usize| second(unsafe { &mut *ib.0.add(k) }, &finished);
+        pa.run_own(who, a_owner, &mut run_a);
+        pb.run_own(who, b_owner, &mut run_b);
+        pa.finish(&mut run_a);
+        pb.finish(&mut run_b);
+    });
+}
+
+/// Runs `f` on every item of `items`, on the team's threads, item `k` preferably on thread
+/// `owner(k)` (see [`phases`]).
+pub(crate) fn one_phase<A: Send + Sync>(
+    team: Option<&Team>,
+    items: &mut [A],
+    owner: &(dyn Fn(usize) -> usize + Sync),
+    f: &(dyn Fn(&mut A) + Sync),
+) {
+    phases::<A, ()>(team, items, owner, f, &mut [], &|_| 0, &|_, _| {});
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,5 +505,38 @@ mod tests {
             }
         });
         assert!(sums.iter().enumerate().all(|(k, s)| s.load(Ordering::Relaxed) == k));
+    }
+
+    #[test]
+    fn phases_run_every_item_once_and_the_second_after_the_first() {
+        for threads in [1, 2, 3] {
+            let team = Team::new(threads).unwrap();
+            for round in 0..200 {
+                // First phase: each item counts its runs; second: each reads all of the first.
+                let mut a: Vec<(usize, u32)> = (0..7 + round % 5).map(|k| (k, 0)).collect();
+                let mut b: Vec<(usize, u64)> = (0..threads + round % 3).map(|k| (k, 0)).collect();
+                let n_a = a.len();
+                phases(
+                    Some(&team),
+                    &mut a,
+                    &|k| k * threads / n_a,
+                    &|x| {
+                        x.1 += 1;
+                        std::thread::yield_now();
+                    },
+                    &mut b,
+                    &|k| k % threads,
+                    &|y, all_a| {
+                        // Every first-phase item read is finished.
+                        let items: Vec<&(usize, u32)> = (0..all_a.len()).map(|k| all_a.get(k)).collect();
+                        assert!(items.iter().all(|x| x.1 == 1));
+                        y.1 += items.iter().map(|x| x.0 as u64).sum::<u64>() + 1000 * y.0 as u64;
+                    },
+                );
+                assert!(a.iter().all(|x| x.1 == 1), "{threads} threads: {a:?}");
+                let sum_a = (0..n_a as u64).sum::<u64>();
+                assert!(b.iter().all(|y| y.1 == sum_a + 1000 * y.0 as u64), "{threads} threads: {b:?}");
+            }
+        }
     }
 }

@@ -17,7 +17,7 @@ use crate::events::{CollisionEvent, CollisionKind};
 use crate::mesh::{MESH_WALL_ID_BASE, MeshMotion, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
 use crate::neighbor::{Pair, build_pairs_periodic, periodic_shift};
 use crate::spectrum::angle_from_bottom;
-use crate::team::Team;
+use crate::team::{Finished, Team, one_phase, phases};
 use crate::walls::{
     Drum, DrumPose, Plane, PreparedLifters, WALL_END_Y0, WALL_END_YL, WallContact, WallContacts, axial_torque,
 };
@@ -98,10 +98,12 @@ struct PairHit {
     force_i: DVec3,
     torque_i: DVec3,
     torque_j: DVec3,
-    e_n: f64,
-    e_t: f64,
     /// Power of the normal force on the approach while loading (W), for the breakage energy.
     load_w: f64,
+    /// The rolling torques on i and j whose work is booked at the end-of-step spins (with
+    /// [`HIT_ACTIVE`]).
+    roll_i: DVec3,
+    roll_j: DVec3,
 }
 
 impl PairHit {
@@ -113,9 +115,9 @@ impl PairHit {
             force_i: DVec3::ZERO,
             torque_i: DVec3::ZERO,
             torque_j: DVec3::ZERO,
-            e_n: 0.0,
-            e_t: 0.0,
             load_w: 0.0,
+            roll_i: DVec3::ZERO,
+            roll_j: DVec3::ZERO,
         }
     }
 }
@@ -142,6 +144,9 @@ struct WallHit {
     e_t: f64,
     /// Loading power of the wall contacts (W), for the breakage energy.
     load_w: f64,
+    /// The sum of the rolling torques of the wall contacts (their work is booked at the
+    /// end-of-step spin).
+    roll: DVec3,
 }
 
 /// The output of one block of pairs or particles of a force evaluation (blocks are evaluated
@@ -162,11 +167,70 @@ struct BlockOut {
     /// slots to free) its index in the block and its range in `wall_found`.
     wall_found: Vec<WallContact>,
     wall_spans: Vec<(u32, u32, u32)>,
+    /// Pair blocks: the hits (indices in `pair_hits`) whose two particles are in the ranges of
+    /// different threads (see [`World::thread_ranges`]): what the sums of other threads read.
+    cross: Vec<u32>,
+    /// Sums over the block's contacts: dissipated energies (J), contacts, the torque on the drum
+    /// with and without the rolling reaction (N m), the walls' work (J), and `tau . Omega_wall`
+    /// of the rolling torques against a turning wall (W, for the rolling work).
+    e_n: f64,
+    e_t: f64,
+    contacts: u64,
+    drum_torque: f64,
+    drum_torque_rolling: f64,
+    wall_work: f64,
+    rolling_spin: f64,
+}
+
+/// What the sequential part of a step reads of a block's output, on cache lines of its own (the
+/// thread that evaluates the block keeps the lines of the output itself, which it writes all
+/// through the block, in its cache).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(align(128))]
+struct BlockSums {
+    e_n: f64,
+    e_t: f64,
+    contacts: u64,
+    drum_torque: f64,
+    drum_torque_rolling: f64,
+    wall_work: f64,
+    rolling_spin: f64,
+    worst_overlap: (f64, u32),
+    /// Lengths of [`BlockOut::events`] and [`BlockOut::angles`].
+    events: u32,
+    angles: u32,
+}
+
+impl BlockOut {
+    fn sums(&self) -> BlockSums {
+        BlockSums {
+            e_n: self.e_n,
+            e_t: self.e_t,
+            contacts: self.contacts,
+            drum_torque: self.drum_torque,
+            drum_torque_rolling: self.drum_torque_rolling,
+            wall_work: self.wall_work,
+            rolling_spin: self.rolling_spin,
+            worst_overlap: self.worst_overlap,
+            events: self.events.len() as u32,
+            angles: self.angles.len() as u32,
+        }
+    }
 }
 
 /// The shell contact density ([`World::shell_histogram`]) is sampled at every this many steps
 /// (the angle of each contact costs an `atan2`; successive steps are strongly correlated).
 pub const HISTOGRAM_EVERY: u64 = 4;
+
+/// The work of a particle's kicks, sums and wall query, in units of the work of screening one
+/// pair of the neighbour list, for sharing the particles out among threads
+/// ([`World::thread_ranges`]); from instruction counts on the lab mill (about 30 instructions
+/// to screen a pair, 280 per particle, 1000 per ball-ball contact, 1500 per wall contact).
+const RANGE_PARTICLE_COST: f64 = 9.0;
+/// The work of a ball-ball contact, in the units of [`RANGE_PARTICLE_COST`].
+const RANGE_CONTACT_COST: f64 = 33.0;
+/// The work of a wall contact, in the units of [`RANGE_PARTICLE_COST`].
+const RANGE_WALL_CONTACT_COST: f64 = 50.0;
 
 /// Pairs per block of the force evaluation.
 const PAIR_BLOCK: usize = 192;
@@ -174,9 +238,21 @@ const PAIR_BLOCK: usize = 192;
 const WALL_BLOCK: usize = 48;
 
 /// One block of work of a force evaluation.
+#[derive(Debug)]
 enum Job<'a> {
-    Pairs { k0: usize, contacts: &'a mut [Contact], out: &'a mut BlockOut },
-    Walls { i0: usize, slots: &'a mut [[WallSlot; MAX_WALL_CONTACTS]], busy: &'a mut [u8], out: &'a mut BlockOut },
+    Pairs {
+        k0: usize,
+        contacts: &'a mut [Contact],
+        out: &'a mut BlockOut,
+        sums: &'a mut BlockSums,
+    },
+    Walls {
+        i0: usize,
+        slots: &'a mut [[WallSlot; MAX_WALL_CONTACTS]],
+        busy: &'a mut [u8],
+        out: &'a mut BlockOut,
+        sums: &'a mut BlockSums,
+    },
 }
 
 /// The read-only inputs of the contact kernels.
@@ -207,8 +283,36 @@ struct ForceCtx<'a> {
     /// meshes' grids).
     mesh_candidates: Option<(&'a [u32], &'a [u32])>,
     histogram: bool,
+    /// `[h / m, h / I]` of each particle (the second half kick).
+    kick: &'a [[f64; 2]],
+    /// The particles of each thread ([`World::thread_ranges`]).
+    ranges: &'a [std::ops::Range<usize>],
+    gravity: DVec3,
     dt: f64,
     t: f64,
+}
+
+/// The particles `i0..` of one thread's share of the sums of a force evaluation: their forces,
+/// torques and rolling torques, and their end-of-step velocities after the second half kick.
+struct SumJob<'a> {
+    i0: usize,
+    force: &'a mut [DVec3],
+    torque: &'a mut [DVec3],
+    roll: &'a mut [DVec3],
+    vel_end: &'a mut [DVec3],
+    omega_end: &'a mut [DVec3],
+    /// The rolling work of the contacts of each block of [`WALL_BLOCK`] particles (W; a fixed
+    /// partition, which the ranges follow: the total does not depend on the number of threads).
+    rolling: &'a mut [f64],
+}
+
+/// Per-step buffers of the force evaluation and the second kick.
+#[derive(Debug, Clone, Default)]
+struct StepScratch {
+    vel_end: Vec<DVec3>,
+    omega_end: Vec<DVec3>,
+    roll: Vec<DVec3>,
+    rolling: Vec<f64>,
 }
 
 /// The world's worker threads: not saved, not shared between clones (a clone starts its own
@@ -408,6 +512,9 @@ pub struct World {
     /// Per-block outputs of the last force evaluation (pair blocks first, then wall blocks).
     #[serde(skip)]
     block_out: Vec<BlockOut>,
+    /// [`BlockOut::sums`] of each block of the last force evaluation.
+    #[serde(skip)]
+    block_sums: Vec<BlockSums>,
     /// Pair blocks in `block_out`.
     #[serde(skip)]
     pair_blocks: usize,
@@ -437,6 +544,14 @@ pub struct World {
     /// `[h / m, h / I]` of each particle for the kicks of the current step.
     #[serde(skip)]
     kick: Vec<[f64; 2]>,
+    #[serde(skip)]
+    scratch: StepScratch,
+    /// Where the threads' particle ranges start ([`World::thread_ranges`]), and what they were
+    /// chosen for (particles, threads, neighbour builds, pairs).
+    #[serde(skip)]
+    range_starts: Vec<usize>,
+    #[serde(skip)]
+    range_key: Option<(usize, usize, u64, usize)>,
     /// The largest overlap a contact may reach, as a fraction of the smaller radius of the pair
     /// (of the particle's radius at a wall), before a step fails with [`DemError::Unstable`]
     /// (default [`DEFAULT_MAX_OVERLAP_FRACTION`]). Pairs excluded after a breakage are not
@@ -490,6 +605,7 @@ impl World {
             shell_histogram: None,
             breakage: None,
             block_out: Vec::new(),
+            block_sums: Vec::new(),
             pair_blocks: 0,
             wall_busy: Vec::new(),
             wall_clear: Vec::new(),
@@ -499,6 +615,9 @@ impl World {
             threads: 1,
             team: TeamSlot(None),
             kick: Vec::new(),
+            scratch: StepScratch::default(),
+            range_starts: Vec::new(),
+            range_key: None,
             max_overlap_fraction: DEFAULT_MAX_OVERLAP_FRACTION,
         }
     }
@@ -881,11 +1000,6 @@ impl World {
         self.threads.max(1)
     }
 
-    /// Forces, on the world's threads.
-    fn compute_forces(&mut self) {
-        self.forces();
-    }
-
     /// The occupied-slot masks, from the wall slots.
     fn rebuild_wall_busy(&mut self) {
         self.wall_busy.clear();
@@ -894,11 +1008,60 @@ impl World {
         }));
     }
 
-    /// Gravity, ball-ball and ball-wall forces. The pairs and the particles are cut into fixed
-    /// blocks, each evaluated on its own (by whichever thread takes it) into its own output;
-    /// the outputs are then summed on the particles in block order, i.e. in pair order and
-    /// particle order, so that the outcome does not depend on the number of threads.
-    fn forces(&mut self) {
+    /// The particles of each thread, in contiguous ranges: a thread moves and sums its
+    /// particles, and evaluates the pair blocks whose first pair's `i` is among them and the wall
+    /// blocks that start among them. Pairs are sorted by `i`, so that most of a thread's pairs
+    /// join two of its own particles, which stay in its cache from step to step. The ranges share
+    /// the work out evenly (pairs by their `i`, see [`RANGE_PARTICLE_COST`]), start at multiples
+    /// of [`WALL_BLOCK`] particles (so that each thread has whole wall blocks) and are chosen again after each
+    /// neighbour build. They decide who computes what, never the results.
+    fn thread_ranges(&mut self) -> Vec<std::ops::Range<usize>> {
+        let (n, threads) = (self.len(), self.threads_running());
+        let key = (n, threads, self.rebuilds, self.pairs.len());
+        if self.range_key != Some(key) {
+            self.range_key = Some(key);
+            self.range_starts.clear();
+            self.range_starts.push(0);
+            if threads > 1 {
+                let mut cost = vec![RANGE_PARTICLE_COST; n];
+                for (&(i, _), c) in self.pairs.iter().zip(&self.pair_contacts) {
+                    cost[i as usize] += if c.active { RANGE_CONTACT_COST } else { 1.0 };
+                }
+                for (c, busy) in cost.iter_mut().zip(&self.wall_busy) {
+                    *c += RANGE_WALL_CONTACT_COST * f64::from(busy.count_ones());
+                }
+                let total: f64 = cost.iter().sum();
+                let mut acc = 0.0;
+                for (i, c) in cost.iter().enumerate() {
+                    let next = self.range_starts.len();
+                    if next < threads && acc >= total * next as f64 / threads as f64 {
+                        let start = (i + WALL_BLOCK / 2) / WALL_BLOCK * WALL_BLOCK;
+                        self.range_starts.push(start.min(n).max(*self.range_starts.last().unwrap_or(&0)));
+                    }
+                    acc += c;
+                }
+                self.range_starts.resize(threads, n);
+            }
+        }
+        let s = &self.range_starts;
+        (0..threads).map(|t| s[t]..s.get(t + 1).copied().unwrap_or(n)).collect()
+    }
+
+    /// Threads of the running team (1 without one).
+    fn threads_running(&self) -> usize {
+        self.team.0.as_ref().map_or(1, Team::threads)
+    }
+
+    /// Gravity, ball-ball and ball-wall forces and, with `kick`, the second half kick (into
+    /// `vel` and `omega`) and the work of the rolling torques at the end-of-step spins.
+    ///
+    /// In two phases: first the pairs and the particles' walls in fixed blocks, each evaluated on
+    /// its own (by whichever thread takes it) into its own output; then each thread's range of
+    /// particles sums the outputs onto its particles (every particle in pair order, then its
+    /// walls: the order of a sum over all contacts) and kicks them. Each thread works
+    /// preferably on the same pairs, walls and particles from step to step (they stay in its
+    /// cache). The outcome does not depend on the number of threads.
+    fn forces(&mut self, kick: bool) {
         let n = self.len();
         let (dt, t) = (self.dt, self.time);
         let self_steps = self.steps;
@@ -911,11 +1074,23 @@ impl World {
         if !self.meshes.is_empty() && !self.mesh_candidates_fresh() {
             self.refresh_wall_caches();
         }
+        if self.kick.len() != n {
+            self.update_kicks(0.5 * dt);
+        }
+        let threads = self.threads_running();
+        let ranges = self.thread_ranges();
         let n_pairs = self.pairs.len();
         let pair_blocks = n_pairs.div_ceil(PAIR_BLOCK);
-        let blocks = pair_blocks + n.div_ceil(WALL_BLOCK);
+        let wall_blocks = n.div_ceil(WALL_BLOCK);
+        let blocks = pair_blocks + wall_blocks;
         self.block_out.resize_with(blocks, BlockOut::default);
+        self.block_sums.resize(blocks, BlockSums::default());
         self.pair_blocks = pair_blocks;
+        let sc = &mut self.scratch;
+        sc.vel_end.resize(n, DVec3::ZERO);
+        sc.omega_end.resize(n, DVec3::ZERO);
+        sc.roll.resize(n, DVec3::ZERO);
+        sc.rolling.resize(wall_blocks, 0.0);
         let World {
             pos,
             vel,
@@ -924,6 +1099,8 @@ impl World {
             omega_pred,
             radius,
             mass,
+            force,
+            torque,
             pairs,
             pair_shift,
             pair_contacts,
@@ -937,11 +1114,15 @@ impl World {
             wall_slots,
             wall_busy,
             block_out,
+            block_sums,
             shell_histogram,
             lifters,
             wall_clear,
             mesh_candidates,
             team,
+            kick: kicks,
+            scratch,
+            gravity,
             ..
         } = self;
         let ctx = ForceCtx {
@@ -966,100 +1147,97 @@ impl World {
             wall_clear: if wall_clear.len() == n { wall_clear } else { &[] },
             mesh_candidates: mesh_candidates.built.then_some((&mesh_candidates.start[..], &mesh_candidates.tris[..])),
             histogram: shell_histogram.is_some() && self_steps.is_multiple_of(HISTOGRAM_EVERY),
+            kick: kicks,
+            ranges: &ranges,
+            gravity: *gravity,
             dt,
             t,
         };
         {
-            let mut outs = block_out.iter_mut();
-            let mut jobs: Vec<Padded<std::sync::Mutex<Job<'_>>>> = Vec::with_capacity(blocks);
+            let mut outs = block_out.iter_mut().zip(block_sums.iter_mut());
+            let mut jobs: Vec<Job<'_>> = Vec::with_capacity(blocks);
             for (b, contacts) in pair_contacts.chunks_mut(PAIR_BLOCK).enumerate() {
-                let out = outs.next().expect("a block output per block");
-                jobs.push(Padded(std::sync::Mutex::new(Job::Pairs { k0: b * PAIR_BLOCK, contacts, out })));
+                let (out, sums) = outs.next().expect("a block output per block");
+                jobs.push(Job::Pairs { k0: b * PAIR_BLOCK, contacts, out, sums });
             }
             for (b, (slots, busy)) in
                 wall_slots.chunks_mut(WALL_BLOCK).zip(wall_busy.chunks_mut(WALL_BLOCK)).enumerate()
             {
-                let out = outs.next().expect("a block output per block");
-                jobs.push(Padded(std::sync::Mutex::new(Job::Walls { i0: b * WALL_BLOCK, slots, busy, out })));
+                let (out, sums) = outs.next().expect("a block output per block");
+                jobs.push(Job::Walls { i0: b * WALL_BLOCK, slots, busy, out, sums });
             }
-            match &team.0 {
-                Some(team) => {
-                    // Member 0 takes blocks from the front, the others from the back of an order
-                    // that puts the pairs of the lower particle indices and the walls of the
-                    // lower particles in front, those of the upper ones at the back: each thread
-                    // keeps the same blocks, their contact state and mostly the same particles in
-                    // its cache from step to step, and takes the other's when it is done.
-                    // `claimed`: blocks taken from the front and from the back.
-                    let wall_blocks = jobs.len() - pair_blocks;
-                    let (ph, wh) = (pair_blocks / 2, wall_blocks / 2);
-                    let order: Vec<usize> = (0..ph)
-                        .chain(pair_blocks..pair_blocks + wh)
-                        .chain(pair_blocks + wh..jobs.len())
-                        .chain(ph..pair_blocks)
-                        .collect();
-                    let order = &order;
-                    use std::sync::atomic::{AtomicU64, Ordering};
-                    let claimed = AtomicU64::new(0);
-                    let total = jobs.len() as u64;
-                    let ctx = &ctx;
-                    let jobs = &jobs;
-                    team.broadcast(&|who| {
-                        loop {
-                            let mut c = claimed.load(Ordering::Relaxed);
-                            let b = loop {
-                                let (front, back) = (c & 0xffff_ffff, c >> 32);
-                                if front + back >= total {
-                                    break None;
-                                }
-                                let (next, b) =
-                                    if who == 0 { (c + 1, front) } else { (c + (1 << 32), total - 1 - back) };
-                                match claimed.compare_exchange_weak(c, next, Ordering::Relaxed, Ordering::Relaxed) {
-                                    Ok(_) => break Some(b as usize),
-                                    Err(now) => c = now,
-                                }
-                            };
-                            let Some(b) = b else { break };
-                            let mut job = jobs[order[b]].lock().unwrap_or_else(|e| e.into_inner());
-                            run_job(ctx, &mut job);
-                        }
+            let StepScratch { vel_end, omega_end, roll, rolling } = scratch;
+            let mut sums: Vec<SumJob<'_>> = Vec::with_capacity(threads);
+            {
+                let (mut f, mut tq, mut rl, mut ve, mut we, mut rw) = (
+                    &mut force[..],
+                    &mut torque[..],
+                    &mut roll[..],
+                    &mut vel_end[..],
+                    &mut omega_end[..],
+                    &mut rolling[..],
+                );
+                for r in &ranges {
+                    let len = r.len();
+                    let (f0, f1) = std::mem::take(&mut f).split_at_mut(len);
+                    let (t0, t1) = std::mem::take(&mut tq).split_at_mut(len);
+                    let (r0, r1) = std::mem::take(&mut rl).split_at_mut(len);
+                    let (v0, v1) = std::mem::take(&mut ve).split_at_mut(len);
+                    let (w0, w1) = std::mem::take(&mut we).split_at_mut(len);
+                    debug_assert!(r.start.is_multiple_of(WALL_BLOCK));
+                    let (b0, b1) = std::mem::take(&mut rw).split_at_mut(len.div_ceil(WALL_BLOCK));
+                    sums.push(SumJob {
+                        i0: r.start,
+                        force: f0,
+                        torque: t0,
+                        roll: r0,
+                        vel_end: v0,
+                        omega_end: w0,
+                        rolling: b0,
                     });
-                }
-                None => {
-                    for job in &mut jobs {
-                        run_job(&ctx, job.get_mut().unwrap_or_else(|e| e.into_inner()));
-                    }
+                    (f, tq, rl, ve, we, rw) = (f1, t1, r1, v1, w1, b1);
                 }
             }
+            // A block is the thread's whose range holds its first particle.
+            let block_owner = |k: usize| {
+                let i = if k < pair_blocks { pairs[k * PAIR_BLOCK].0 as usize } else { (k - pair_blocks) * WALL_BLOCK };
+                range_of(&ranges, i)
+            };
+            let ctx = &ctx;
+            phases(
+                team.0.as_ref(),
+                &mut jobs,
+                &block_owner,
+                &|job| run_job(ctx, job),
+                &mut sums,
+                &|k| k,
+                &|s, jobs| sum_job(ctx, s, jobs, kick),
+            );
         }
-        // Sums in a fixed order.
-        for i in 0..n {
-            self.force[i] = self.gravity * self.mass[i];
-            self.torque[i] = DVec3::ZERO;
+        if kick {
+            std::mem::swap(&mut self.vel, &mut self.scratch.vel_end);
+            std::mem::swap(&mut self.omega, &mut self.scratch.omega_end);
         }
+        // Totals, events and the breakage energy in block order.
         let (mut e_n, mut e_t) = (0.0, 0.0);
+        let mut e_rolling = 0.0;
         let mut pair_contacts = 0u64;
         let mut breakage = self.breakage.take();
-        for out in &self.block_out[..pair_blocks] {
-            self.events.extend_from_slice(&out.events);
-            for o in &out.pair_hits {
-                let k = o.k as usize;
-                if o.flags & HIT_RELEASED != 0
-                    && let Some(b) = &mut breakage
-                {
-                    b.excluded.remove(&self.pairs[k]);
-                }
-                if o.flags & HIT_TOUCHING != 0 {
-                    let (iu, ju) = (self.pairs[k].0 as usize, self.pairs[k].1 as usize);
-                    e_n += o.e_n;
-                    e_t += o.e_t;
-                    pair_contacts += 1;
-                    self.force[iu] += o.force_i;
-                    self.force[ju] -= o.force_i;
-                    self.torque[iu] += o.torque_i;
-                    self.torque[ju] += o.torque_j;
-                    if o.load_w > 0.0
-                        && let Some(b) = &mut breakage
-                    {
+        for (out, sums) in self.block_out[..pair_blocks].iter().zip(&self.block_sums) {
+            if sums.events > 0 {
+                self.events.extend_from_slice(&out.events);
+            }
+            e_n += sums.e_n;
+            e_t += sums.e_t;
+            pair_contacts += sums.contacts;
+            if let Some(b) = &mut breakage {
+                for o in &out.pair_hits {
+                    let k = o.k as usize;
+                    if o.flags & HIT_RELEASED != 0 {
+                        b.excluded.remove(&self.pairs[k]);
+                    }
+                    if o.flags & HIT_TOUCHING != 0 && o.load_w > 0.0 {
+                        let (iu, ju) = (self.pairs[k].0 as usize, self.pairs[k].1 as usize);
                         let (mi, mj) = (self.material[iu] as usize, self.material[ju] as usize);
                         let share = b.spec.share[mi][mj];
                         b.receive(iu, share * o.load_w * dt);
@@ -1072,26 +1250,27 @@ impl World {
         let mut drum_torque_rolling = 0.0;
         let mut wall_work = 0.0;
         let mut wall_contacts = 0u64;
-        for out in &self.block_out[pair_blocks..blocks] {
-            for o in &out.wall_hits {
-                let i = o.i as usize;
-                drum_torque_rolling += o.drum_torque_rolling;
-                self.force[i] += o.force;
-                self.torque[i] += o.torque;
-                e_n += o.e_n;
-                e_t += o.e_t;
-                drum_torque += o.drum_torque;
-                wall_work += o.wall_work;
-                wall_contacts += u64::from(o.contacts);
-                if o.load_w > 0.0
-                    && let Some(b) = &mut breakage
-                {
-                    let share = b.spec.wall_share[self.material[i] as usize];
-                    b.receive(i, share * o.load_w * dt);
+        let mut rolling_spin = 0.0;
+        for (out, sums) in self.block_out[pair_blocks..blocks].iter().zip(&self.block_sums[pair_blocks..]) {
+            e_n += sums.e_n;
+            e_t += sums.e_t;
+            wall_contacts += sums.contacts;
+            drum_torque += sums.drum_torque;
+            drum_torque_rolling += sums.drum_torque_rolling;
+            wall_work += sums.wall_work;
+            rolling_spin += sums.rolling_spin;
+            if let Some(b) = &mut breakage {
+                for o in out.wall_hits.iter().filter(|o| o.load_w > 0.0) {
+                    let share = b.spec.wall_share[self.material[o.i as usize] as usize];
+                    b.receive(o.i as usize, share * o.load_w * dt);
                 }
             }
-            self.events.extend_from_slice(&out.events);
-            if let Some(h) = &mut self.shell_histogram {
+            if sums.events > 0 {
+                self.events.extend_from_slice(&out.events);
+            }
+            if let Some(h) = &mut self.shell_histogram
+                && sums.angles > 0
+            {
                 for &a in &out.angles {
                     h.add(a, 1.0);
                 }
@@ -1101,12 +1280,16 @@ impl World {
             b.end_step(&self.mass);
         }
         self.breakage = breakage;
+        if kick {
+            e_rolling = self.scratch.rolling.iter().sum::<f64>() + rolling_spin;
+        }
         let tot = &mut self.totals;
         tot.drum_torque_integral += drum_torque * dt;
         tot.drum_torque_integral_no_rolling += (drum_torque - drum_torque_rolling) * dt;
         tot.wall_work += wall_work;
         tot.e_normal += e_n;
         tot.e_tangential += e_t;
+        tot.e_rolling += e_rolling * dt;
         tot.time += dt;
         tot.pair_contact_steps += pair_contacts;
         tot.wall_contact_steps += wall_contacts;
@@ -1153,7 +1336,7 @@ impl World {
             self.vel_pred.copy_from_slice(&self.vel);
             self.omega_pred.copy_from_slice(&self.omega);
             self.ensure_neighbours();
-            self.compute_forces();
+            self.forces(false);
             self.check_overlaps()?;
             self.reset_totals();
             self.events.clear();
@@ -1189,10 +1372,9 @@ impl World {
         } else {
             self.ensure_neighbours_moved(max_d2);
         }
-        self.compute_forces();
+        // The forces and the second half kick (with the rolling work at the end-of-step spins).
+        self.forces(true);
         self.check_overlaps()?;
-        self.second_kick();
-        self.book_rolling_work();
         if self.steps.is_multiple_of(256) {
             self.check()?;
         }
@@ -1202,26 +1384,40 @@ impl World {
     /// The first half kick and the drift, in one pass, with the end-of-step velocities predicted
     /// with the previous forces (for the energy accounting; the forces themselves use the
     /// half-step velocities); returns the largest squared displacement since the last neighbour
-    /// build (`INFINITY` when unknown). Large worlds share the particles out among the world's
-    /// threads in chunks; every particle is updated alone, so the result does not depend on it.
+    /// build (`INFINITY` when unknown). Each thread moves its range of particles (those it sums
+    /// the forces of); every particle is updated alone, so the result does not depend on it.
     fn kick_and_drift(&mut self, dt: f64) -> f64 {
         let n = self.len();
         let known = self.ref_pos.len() == n;
-        let chunk = self.integration_chunk();
-        let jobs: Vec<_> = self
-            .vel
-            .chunks_mut(chunk)
-            .zip(self.omega.chunks_mut(chunk))
-            .zip(self.pos.chunks_mut(chunk))
-            .zip(self.vel_pred.chunks_mut(chunk).zip(self.omega_pred.chunks_mut(chunk)))
-            .enumerate()
-            .map(|(c, (((v, w), x), (vp, wp)))| (c * chunk, v, w, x, vp, wp, 0.0_f64))
-            .collect();
+        let ranges = self.thread_ranges();
+        let mut jobs = Vec::with_capacity(ranges.len());
+        {
+            let (mut v, mut w, mut x, mut vp, mut wp) = (
+                &mut self.vel[..],
+                &mut self.omega[..],
+                &mut self.pos[..],
+                &mut self.vel_pred[..],
+                &mut self.omega_pred[..],
+            );
+            for r in &ranges {
+                let len = r.len();
+                let (v0, v1) = std::mem::take(&mut v).split_at_mut(len);
+                let (w0, w1) = std::mem::take(&mut w).split_at_mut(len);
+                let (x0, x1) = std::mem::take(&mut x).split_at_mut(len);
+                let (p0, p1) = std::mem::take(&mut vp).split_at_mut(len);
+                let (q0, q1) = std::mem::take(&mut wp).split_at_mut(len);
+                jobs.push((r.start, v0, w0, x0, p0, q0, 0.0_f64));
+                (v, w, x, vp, wp) = (v1, w1, x1, p1, q1);
+            }
+        }
         let (force, torque, kick, refs) = (&self.force, &self.torque, &self.kick, &self.ref_pos);
-        let jobs = for_each_job(&self.team.0, jobs, |(k0, v, w, x, vp, wp, max_d2)| {
+        one_phase(self.team.0.as_ref(), &mut jobs, &|k| k, &|(k0, v, w, x, vp, wp, max_d2)| {
             let ks = *k0..*k0 + v.len();
             let (force, torque, kick) = (&force[ks.clone()], &torque[ks.clone()], &kick[ks.clone()]);
             let refs = if known { &refs[ks] } else { &[] };
+            // In a local: the jobs share cache lines, which would pass between the cores at
+            // every particle if each wrote its maximum there.
+            let mut d2 = 0.0_f64;
             for (m, ((v, w), (x, (vp, wp)))) in
                 v.iter_mut().zip(w.iter_mut()).zip(x.iter_mut().zip(vp.iter_mut().zip(wp.iter_mut()))).enumerate()
             {
@@ -1232,39 +1428,12 @@ impl World {
                 *vp = *v + f * kk[0];
                 *wp = *w + tq * kk[1];
                 if let Some(r) = refs.get(m) {
-                    *max_d2 = max_d2.max(x.distance_squared(*r));
+                    d2 = d2.max(x.distance_squared(*r));
                 }
             }
+            *max_d2 = d2;
         });
         if known { jobs.iter().fold(0.0_f64, |m, j| m.max(j.6)) } else { f64::INFINITY }
-    }
-
-    /// The second half kick, shared out like [`World::kick_and_drift`].
-    fn second_kick(&mut self) {
-        let chunk = self.integration_chunk();
-        let jobs: Vec<_> = self.vel.chunks_mut(chunk).zip(self.omega.chunks_mut(chunk)).enumerate().collect();
-        let (force, torque, kick) = (&self.force, &self.torque, &self.kick);
-        for_each_job(&self.team.0, jobs, |(c, (v, w))| {
-            let ks = *c * chunk..*c * chunk + v.len();
-            for ((v, w), (f, (tq, kk))) in v
-                .iter_mut()
-                .zip(w.iter_mut())
-                .zip(force[ks.clone()].iter().zip(torque[ks.clone()].iter().zip(&kick[ks])))
-            {
-                *v += *f * kk[0];
-                *w += *tq * kk[1];
-            }
-        });
-    }
-
-    /// Particles per chunk of the integration: all of them below [`PARALLEL_INTEGRATION_MIN`]
-    /// particles or on one thread, else four chunks per thread.
-    fn integration_chunk(&self) -> usize {
-        let n = self.len().max(1);
-        match &self.team.0 {
-            Some(team) if n >= PARALLEL_INTEGRATION_MIN => n.div_ceil(4 * team.threads()),
-            _ => n,
-        }
     }
 
     /// The half-kick factors `h / m` and `h / I` of every particle (the same divisions as in
@@ -1274,38 +1443,12 @@ impl World {
         self.kick.extend(self.mass.iter().zip(&self.inertia).map(|(&m, &j)| [h / m, h / j]));
     }
 
-    /// Books the work of this step's rolling torques at the end-of-step spins: the kinetic
-    /// energy a torque removes over the two half kicks it acts in is `tau . omega(n+1) dt`. With
-    /// the half-step spin instead, a constant torque whose relative spin flips sign from step to
-    /// step (neighbours spinning alike) would be booked `|tau| |w|` per step that it never takes.
-    fn book_rolling_work(&mut self) {
-        // The contacts active after the force evaluation are those of the hits of its blocks: the
-        // touching pairs and the particles with wall contacts (in pair order, then particle order).
-        let dt = self.dt;
-        let mut e = 0.0;
-        for out in &self.block_out[..self.pair_blocks] {
-            for o in out.pair_hits.iter().filter(|o| o.flags & HIT_ACTIVE != 0) {
-                let (i, j) = self.pairs[o.k as usize];
-                let c = &self.pair_contacts[o.k as usize];
-                e -= c.tau_i.dot(self.omega[i as usize]) + c.tau_j.dot(self.omega[j as usize]);
-            }
-        }
-        for out in &self.block_out[self.pair_blocks..] {
-            for o in &out.wall_hits {
-                let i = o.i as usize;
-                for s in self.wall_slots[i].iter().filter(|s| s.wall_id != FREE && s.contact.active) {
-                    e -= s.contact.tau_i.dot(self.omega[i] - s.contact.wall_spin);
-                }
-            }
-        }
-        self.totals.e_rolling += e * dt;
-    }
-
     /// Fails on a contact of the last force evaluation that overlaps more than
     /// [`World::max_overlap_fraction`].
     fn check_overlaps(&self) -> Result<()> {
         let limit = self.max_overlap_fraction;
-        let worst = self.block_out.iter().map(|o| o.worst_overlap).fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+        let worst =
+            self.block_sums.iter().map(|o| o.worst_overlap).fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
         if worst.0 > limit {
             return Err(DemError::Unstable {
                 time_s: self.time,
@@ -1338,57 +1481,110 @@ impl World {
     }
 }
 
-/// A value on cache lines of its own: the job locks that the threads take in turn do not share
-/// a line (each lock would otherwise move its neighbours' line between the cores).
-#[repr(align(128))]
-struct Padded<T>(T);
-
-impl<T> std::ops::Deref for Padded<T> {
-    type Target = T;
-    fn deref(&self) -> &T {
-        &self.0
-    }
+/// The thread whose range ([`World::thread_ranges`]) holds particle `i`.
+#[inline]
+fn range_of(ranges: &[std::ops::Range<usize>], i: usize) -> usize {
+    ranges.partition_point(|r| r.end <= i).min(ranges.len() - 1)
 }
 
-impl<T> std::ops::DerefMut for Padded<T> {
-    fn deref_mut(&mut self) -> &mut T {
-        &mut self.0
+/// One thread's share of the sums of a force evaluation (see [`World::forces`]): the forces and
+/// torques on its particles, gravity first, then the pair contacts in pair order, then the walls
+/// (for each particle, the order of a sequential sum over all contacts); with `kick`, the
+/// second half kick into [`StepScratch::vel_end`] and the work of the rolling torques at the
+/// end-of-step spins. The kinetic energy a rolling torque removes over the two half kicks it
+/// acts in is `tau . omega(n+1) dt`; with the half-step spin instead, a constant torque whose
+/// relative spin flips sign from step to step (neighbours spinning alike) would be booked
+/// `|tau| |w|` per step that it never takes.
+fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>, kick: bool) {
+    let (i0, len) = (s.i0, s.force.len());
+    for (m, ((f, tq), rl)) in s.force.iter_mut().zip(s.torque.iter_mut()).zip(s.roll.iter_mut()).enumerate() {
+        *f = ctx.gravity * ctx.mass[i0 + m];
+        *tq = DVec3::ZERO;
+        *rl = DVec3::ZERO;
     }
-}
-
-/// Below this many particles the integration runs on the calling thread alone (handing a few
-/// microseconds of work to the other threads costs more than it saves).
-pub const PARALLEL_INTEGRATION_MIN: usize = 4096;
-
-/// Runs `f` on every job, on the team's threads when there is a team (each job taken by one
-/// thread through an atomic counter), and returns the jobs.
-fn for_each_job<J: Send>(team: &Option<Team>, mut jobs: Vec<J>, f: impl Fn(&mut J) + Sync) -> Vec<J> {
-    match team {
-        Some(team) if jobs.len() > 1 => {
-            let cells: Vec<Padded<std::sync::Mutex<J>>> =
-                jobs.into_iter().map(|j| Padded(std::sync::Mutex::new(j))).collect();
-            let next = std::sync::atomic::AtomicUsize::new(0);
-            team.broadcast(&|_| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(cell) = cells.get(k) else { break };
-                    f(&mut cell.lock().unwrap_or_else(|e| e.into_inner()));
-                }
-            });
-            cells.into_iter().map(|c| c.0.into_inner().unwrap_or_else(|e| e.into_inner())).collect()
+    let mine = |p: u32| {
+        let m = (p as usize).wrapping_sub(i0);
+        (m < len).then_some(m)
+    };
+    // For each particle, in pair order: first the pairs `(q, p)` of smaller `q` (in blocks of
+    // pairs wholly below the range only those joining a particle of another range can reach it:
+    // the block's cross list), then its own pairs `(p, r)`; the blocks of pairs above the range
+    // cannot reach it (`i < j`).
+    let add = |o: &PairHit, s: &mut SumJob<'_>| {
+        let (i, j) = ctx.pairs[o.k as usize];
+        let (mi, mj) = (mine(i), mine(j));
+        if o.flags & HIT_TOUCHING != 0 {
+            if let Some(m) = mi {
+                s.force[m] += o.force_i;
+                s.torque[m] += o.torque_i;
+            }
+            if let Some(m) = mj {
+                s.force[m] -= o.force_i;
+                s.torque[m] += o.torque_j;
+            }
         }
-        _ => {
-            jobs.iter_mut().for_each(&f);
-            jobs
+        if o.flags & HIT_ACTIVE != 0 {
+            if let Some(m) = mi {
+                s.roll[m] += o.roll_i;
+            }
+            if let Some(m) = mj {
+                s.roll[m] += o.roll_j;
+            }
         }
+    };
+    let n_pairs = ctx.pairs.len();
+    let pair_blocks = n_pairs.div_ceil(PAIR_BLOCK);
+    debug_assert_eq!(jobs.len(), pair_blocks + ctx.pos.len().div_ceil(WALL_BLOCK));
+    for b in 0..pair_blocks {
+        let k0 = b * PAIR_BLOCK;
+        let (first_i, last_i) = (ctx.pairs[k0].0 as usize, ctx.pairs[(k0 + PAIR_BLOCK).min(n_pairs) - 1].0 as usize);
+        if first_i >= i0 + len {
+            break;
+        }
+        let Job::Pairs { out, .. } = jobs.get(b) else { unreachable!("pair blocks come first") };
+        if last_i < i0 {
+            for &h in &out.cross {
+                add(&out.pair_hits[h as usize], s);
+            }
+            continue;
+        }
+        for o in &out.pair_hits {
+            add(o, s);
+        }
+    }
+    for c in i0 / WALL_BLOCK..(i0 + len).div_ceil(WALL_BLOCK) {
+        let Job::Walls { out, .. } = jobs.get(pair_blocks + c) else { unreachable!("wall blocks come last") };
+        for o in &out.wall_hits {
+            let Some(m) = mine(o.i) else { continue };
+            s.force[m] += o.force;
+            s.torque[m] += o.torque;
+            s.roll[m] += o.roll;
+        }
+    }
+    if !kick {
+        return;
+    }
+    for (m, (v, w)) in s.vel_end.iter_mut().zip(s.omega_end.iter_mut()).enumerate() {
+        let kk = ctx.kick[i0 + m];
+        *v = ctx.vel[i0 + m] + s.force[m] * kk[0];
+        *w = ctx.omega[i0 + m] + s.torque[m] * kk[1];
+    }
+    for ((e, w), rl) in s.rolling.iter_mut().zip(s.omega_end.chunks(WALL_BLOCK)).zip(s.roll.chunks(WALL_BLOCK)) {
+        *e = -w.iter().zip(rl).map(|(w, r)| r.dot(*w)).sum::<f64>();
     }
 }
 
 /// Evaluates one block of a force evaluation into its output.
 fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
     match job {
-        Job::Pairs { k0, contacts, out } => pair_block(ctx, *k0, contacts, out),
-        Job::Walls { i0, slots, busy, out } => wall_block(ctx, *i0, slots, busy, out),
+        Job::Pairs { k0, contacts, out, sums } => {
+            pair_block(ctx, *k0, contacts, out);
+            **sums = out.sums();
+        }
+        Job::Walls { i0, slots, busy, out, sums } => {
+            wall_block(ctx, *i0, slots, busy, out);
+            **sums = out.sums();
+        }
     }
 }
 
@@ -1396,8 +1592,10 @@ fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
 #[inline(never)]
 fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut BlockOut) {
     out.pair_hits.clear();
+    out.cross.clear();
     out.events.clear();
     out.worst_overlap = (0.0, 0);
+    (out.e_n, out.e_t, out.contacts) = (0.0, 0.0, 0);
     let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
     let pairs = &ctx.pairs[k0..k0 + contacts.len()];
     let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
@@ -1430,7 +1628,12 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
         }
         if c.excluded {
             if c.active {
-                out.pair_hits.push(PairHit::flags_only(k0 + m, HIT_ACTIVE));
+                // Its rolling torques of an earlier step are booked, as before its exclusion.
+                out.pair_hits.push(PairHit {
+                    roll_i: c.tau_i,
+                    roll_j: c.tau_j,
+                    ..PairHit::flags_only(k0 + m, HIT_ACTIVE)
+                });
             }
             continue;
         }
@@ -1482,16 +1685,30 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
         c.accumulate(&f, overlap, approach, dt);
         c.tau_i = f.rolling_torque_i;
         c.tau_j = f.rolling_torque_j;
+        let (e_n, e_t) = (f.power_normal_w * dt, f.power_tangential_w * dt);
+        out.e_n += e_n;
+        out.e_t += e_t;
+        out.contacts += 1;
         out.pair_hits.push(PairHit {
             k: (k0 + m) as u32,
             flags: HIT_TOUCHING | HIT_ACTIVE,
             force_i: f.force_i,
             torque_i: f.torque_i,
             torque_j: f.torque_j,
-            e_n: f.power_normal_w * dt,
-            e_t: f.power_tangential_w * dt,
             load_w: if approach > 0.0 { f.fn_total.max(0.0) * approach } else { 0.0 },
+            roll_i: f.rolling_torque_i,
+            roll_j: f.rolling_torque_j,
         });
+    }
+    if ctx.ranges.len() > 1 {
+        for (h, o) in out.pair_hits.iter().enumerate() {
+            let (i, j) = ctx.pairs[o.k as usize];
+            if o.flags & (HIT_TOUCHING | HIT_ACTIVE) != 0
+                && range_of(ctx.ranges, i as usize) != range_of(ctx.ranges, j as usize)
+            {
+                out.cross.push(h as u32);
+            }
+        }
     }
 }
 
@@ -1508,6 +1725,8 @@ fn wall_block(
     out.events.clear();
     out.angles.clear();
     out.worst_overlap = (0.0, 0);
+    (out.e_n, out.e_t, out.contacts) = (0.0, 0.0, 0);
+    (out.drum_torque, out.drum_torque_rolling, out.wall_work, out.rolling_spin) = (0.0, 0.0, 0.0, 0.0);
     let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
         (ctx.pos, ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.radius, ctx.mass);
     let (drum, meshes, dt, t) = (ctx.drum, ctx.meshes, ctx.dt, ctx.t);
@@ -1550,7 +1769,22 @@ fn wall_block(
         out.wall_found.extend(contacts.iter().copied());
         out.wall_spans.push((m as u32, start, out.wall_found.len() as u32));
     }
-    let BlockOut { wall_found, wall_spans, wall_hits, events, angles, worst_overlap, .. } = out;
+    let BlockOut {
+        wall_found,
+        wall_spans,
+        wall_hits,
+        events,
+        angles,
+        worst_overlap,
+        e_n,
+        e_t,
+        contacts: n_contacts,
+        drum_torque,
+        drum_torque_rolling,
+        wall_work,
+        rolling_spin,
+        ..
+    } = out;
     for &(m, start, end) in wall_spans.iter() {
         let m = m as usize;
         let (slots, busy) = (&mut slots[m], &mut busy[m]);
@@ -1615,6 +1849,8 @@ fn wall_block(
             c.tau_i = f.rolling_torque_i;
             c.tau_j = DVec3::ZERO;
             c.wall_spin = if couple { wall_omega } else { DVec3::ZERO };
+            o.roll += f.rolling_torque_i;
+            *rolling_spin += f.rolling_torque_i.dot(c.wall_spin);
             o.e_n += f.power_normal_w * dt;
             o.e_t += f.power_tangential_w * dt;
             o.contacts += 1;
@@ -1652,6 +1888,12 @@ fn wall_block(
             *busy = seen;
         }
         if o.contacts > 0 {
+            *e_n += o.e_n;
+            *e_t += o.e_t;
+            *n_contacts += u64::from(o.contacts);
+            *drum_torque += o.drum_torque;
+            *drum_torque_rolling += o.drum_torque_rolling;
+            *wall_work += o.wall_work;
             wall_hits.push(o);
         }
     }

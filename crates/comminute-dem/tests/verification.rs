@@ -206,13 +206,13 @@ fn results_do_not_depend_on_the_number_of_threads() {
 
 #[test]
 fn results_of_a_large_world_do_not_depend_on_the_number_of_threads() {
-    // Above PARALLEL_INTEGRATION_MIN particles the kicks and the drift are shared out among
-    // the threads too: a 0.45 m mill of 10 mm balls (about 5,000) in their insertion lattice,
-    // each thrown at about 0.5 m/s in its own direction, 1200 steps.
+    // Many pair and wall blocks per thread, and threads' particle ranges that move with the
+    // contacts at each neighbour build: a 0.45 m mill of 10 mm balls (about 5,000) in their
+    // insertion lattice, each thrown at about 0.5 m/s in its own direction, 1200 steps.
     let spec = MillSpec { diameter_m: 0.45, length_m: 0.2, ball_diameter_m: 0.010, ..MillSpec::default() };
     let run = |threads: usize| {
         let mut w = MillSpec { threads, ..spec.clone() }.build().unwrap();
-        assert!(w.len() > comminute_dem::world::PARALLEL_INTEGRATION_MIN, "{} balls", w.len());
+        assert!(w.len() > 4000, "{} balls", w.len());
         for (k, v) in w.vel.iter_mut().enumerate() {
             let a = k as f64;
             *v = 0.5 * DVec3::new(a.sin(), (2.0 * a).cos(), (3.0 * a).sin());
