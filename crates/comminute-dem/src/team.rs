@@ -279,10 +279,11 @@ struct Slot {
 /// The claims of one phase: each item is run by exactly one thread.
 struct Phase {
     slots: Vec<Padded<Slot>>,
-    /// The threads that have started the phase.
-    arrived: Vec<Padded<AtomicBool>>,
     done: Padded<AtomicUsize>,
 }
+
+/// The threads that have joined a broadcast.
+type Arrived = [Padded<AtomicBool>];
 
 /// Marks an item finished when its run ends, even by a panic (other threads wait for it).
 struct Finish<'a>(&'a Slot, &'a AtomicUsize);
@@ -295,12 +296,8 @@ impl Drop for Finish<'_> {
 }
 
 impl Phase {
-    fn new(n: usize, threads: usize) -> Self {
-        Self {
-            slots: (0..n).map(|_| Padded(Slot::default())).collect(),
-            arrived: (0..threads).map(|_| Padded(AtomicBool::new(false))).collect(),
-            done: Padded(AtomicUsize::new(0)),
-        }
+    fn new(n: usize) -> Self {
+        Self { slots: (0..n).map(|_| Padded(Slot::default())).collect(), done: Padded(AtomicUsize::new(0)) }
     }
 
     /// Runs item `k` if no thread has taken it; whether this thread did.
@@ -315,15 +312,21 @@ impl Phase {
     }
 
     /// Runs thread `who`'s share of the items (those `owner` gives it, in order), then those of
-    /// the threads that have not started the phase (from the back: owners work from the front).
-    fn run_own(&self, who: usize, owner: &(dyn Fn(usize) -> usize + Sync), run: &mut dyn FnMut(usize)) {
+    /// the threads that have not joined the broadcast (from the back: owners work from the
+    /// front).
+    fn run_own(
+        &self,
+        who: usize,
+        arrived: &Arrived,
+        owner: &(dyn Fn(usize) -> usize + Sync),
+        run: &mut dyn FnMut(usize),
+    ) {
         let n = self.slots.len();
-        self.arrived[who.min(self.arrived.len() - 1)].store(true, Ordering::Relaxed);
         for k in (0..n).filter(|&k| owner(k) == who) {
             self.take(k, run);
         }
         for k in (0..n).rev() {
-            if !self.arrived.get(owner(k)).is_some_and(|a| a.load(Ordering::Relaxed)) {
+            if !arrived.get(owner(k)).is_some_and(|a| a.load(Ordering::Relaxed)) {
                 self.take(k, run);
             }
         }
@@ -434,7 +437,9 @@ pub(crate) fn phases<A: Send + Sync, B: Send>(
         b.iter_mut().for_each(|x| second(x, &done));
         return;
     };
-    let (pa, pb) = (Phase::new(a.len(), team.threads()), Phase::new(b.len(), team.threads()));
+    let (pa, pb) = (Phase::new(a.len()), Phase::new(b.len()));
+    let arrived: Vec<Padded<AtomicBool>> = (0..team.threads()).map(|_| Padded(AtomicBool::new(false))).collect();
+    let arrived = &arrived[..];
     let ia = Items(a.as_mut_ptr(), a.len());
     let ib = Items(b.as_mut_ptr(), b.len());
     let (ia, ib, pa, pb) = (&ia, &ib, &pa, &pb);
@@ -444,8 +449,9 @@ pub(crate) fn phases<A: Send + Sync, B: Send>(
         let mut run_a = |k: usize| first(unsafe { &mut *ia.0.add(k) });
         let finished = Finished { inner: FinishedInner::Running { items: ia, phase: pa, first } };
         let mut run_b = |k: usize| second(unsafe { &mut *ib.0.add(k) }, &finished);
-        pa.run_own(who, a_owner, &mut run_a);
-        pb.run_own(who, b_owner, &mut run_b);
+        arrived[who.min(arrived.len() - 1)].store(true, Ordering::Relaxed);
+        pa.run_own(who, arrived, a_owner, &mut run_a);
+        pb.run_own(who, arrived, b_owner, &mut run_b);
         pa.finish(&mut run_a);
         pb.finish(&mut run_b);
     });

@@ -287,6 +287,8 @@ struct ForceCtx<'a> {
     kick: &'a [[f64; 2]],
     /// The particles of each thread ([`World::thread_ranges`]).
     ranges: &'a [std::ops::Range<usize>],
+    /// The positions of the last neighbour build (empty when unknown).
+    ref_pos: &'a [DVec3],
     gravity: DVec3,
     dt: f64,
     t: f64,
@@ -304,6 +306,10 @@ struct SumJob<'a> {
     /// The rolling work of the contacts of each block of [`WALL_BLOCK`] particles (W; a fixed
     /// partition, which the ranges follow: the total does not depend on the number of threads).
     rolling: &'a mut [f64],
+    /// The next step's first half kick and drift, when done here ([`World::forces`]).
+    next: Option<[&'a mut [DVec3]; 5]>,
+    /// The largest squared displacement since the last neighbour build after that drift.
+    max_d2: f64,
 }
 
 /// Per-step buffers of the force evaluation and the second kick.
@@ -313,6 +319,21 @@ struct StepScratch {
     omega_end: Vec<DVec3>,
     roll: Vec<DVec3>,
     rolling: Vec<f64>,
+    /// The next step's positions, half-step velocities and spins, and predicted end-of-step
+    /// velocities and spins, when the force evaluation has done its first half kick and drift.
+    next: [Vec<DVec3>; 5],
+}
+
+/// `v` cut into the pieces of `ranges` (consecutive, from 0).
+fn split_ranges<'a, T>(mut v: &'a mut [T], ranges: &[std::ops::Range<usize>]) -> Vec<&'a mut [T]> {
+    ranges
+        .iter()
+        .map(|r| {
+            let (a, b) = std::mem::take(&mut v).split_at_mut(r.len());
+            v = b;
+            a
+        })
+        .collect()
 }
 
 /// The world's worker threads: not saved, not shared between clones (a clone starts its own
@@ -552,6 +573,10 @@ pub struct World {
     range_starts: Vec<usize>,
     #[serde(skip)]
     range_key: Option<(usize, usize, u64, usize)>,
+    /// The next step's first half kick and drift are done, in [`StepScratch::next`], with this
+    /// largest squared displacement since the last neighbour build (`None`: not done).
+    #[serde(skip)]
+    next_drifted: Option<f64>,
     /// The largest overlap a contact may reach, as a fraction of the smaller radius of the pair
     /// (of the particle's radius at a wall), before a step fails with [`DemError::Unstable`]
     /// (default [`DEFAULT_MAX_OVERLAP_FRACTION`]). Pairs excluded after a breakage are not
@@ -618,6 +643,7 @@ impl World {
             scratch: StepScratch::default(),
             range_starts: Vec::new(),
             range_key: None,
+            next_drifted: None,
             max_overlap_fraction: DEFAULT_MAX_OVERLAP_FRACTION,
         }
     }
@@ -1053,7 +1079,10 @@ impl World {
     }
 
     /// Gravity, ball-ball and ball-wall forces and, with `kick`, the second half kick (into
-    /// `vel` and `omega`) and the work of the rolling torques at the end-of-step spins.
+    /// `vel` and `omega`) and the work of the rolling torques at the end-of-step spins; with
+    /// `drift` as well, the next step's first half kick and drift (with the step `drift`, s),
+    /// into [`StepScratch::next`], which that step takes up (see [`World::next_drifted`]), on the
+    /// same threads: it saves a pass over the particles and, on several threads, a hand-over.
     ///
     /// In two phases: first the pairs and the particles' walls in fixed blocks, each evaluated on
     /// its own (by whichever thread takes it) into its own output; then each thread's range of
@@ -1061,7 +1090,9 @@ impl World {
     /// walls: the order of a sum over all contacts) and kicks them. Each thread works
     /// preferably on the same pairs, walls and particles from step to step (they stay in its
     /// cache). The outcome does not depend on the number of threads.
-    fn forces(&mut self, kick: bool) {
+    fn forces(&mut self, kick: bool, drift: Option<f64>) {
+        self.next_drifted = None;
+        let drift = drift.filter(|_| kick);
         let n = self.len();
         let (dt, t) = (self.dt, self.time);
         let self_steps = self.steps;
@@ -1079,6 +1110,7 @@ impl World {
         }
         let threads = self.threads_running();
         let ranges = self.thread_ranges();
+        let mut max_d2 = None;
         let n_pairs = self.pairs.len();
         let pair_blocks = n_pairs.div_ceil(PAIR_BLOCK);
         let wall_blocks = n.div_ceil(WALL_BLOCK);
@@ -1091,6 +1123,11 @@ impl World {
         sc.omega_end.resize(n, DVec3::ZERO);
         sc.roll.resize(n, DVec3::ZERO);
         sc.rolling.resize(wall_blocks, 0.0);
+        if drift.is_some() {
+            for v in &mut sc.next {
+                v.resize(n, DVec3::ZERO);
+            }
+        }
         let World {
             pos,
             vel,
@@ -1123,6 +1160,7 @@ impl World {
             kick: kicks,
             scratch,
             gravity,
+            ref_pos,
             ..
         } = self;
         let ctx = ForceCtx {
@@ -1149,6 +1187,7 @@ impl World {
             histogram: shell_histogram.is_some() && self_steps.is_multiple_of(HISTOGRAM_EVERY),
             kick: kicks,
             ranges: &ranges,
+            ref_pos: if ref_pos.len() == n { ref_pos } else { &[] },
             gravity: *gravity,
             dt,
             t,
@@ -1166,38 +1205,37 @@ impl World {
                 let (out, sums) = outs.next().expect("a block output per block");
                 jobs.push(Job::Walls { i0: b * WALL_BLOCK, slots, busy, out, sums });
             }
-            let StepScratch { vel_end, omega_end, roll, rolling } = scratch;
-            let mut sums: Vec<SumJob<'_>> = Vec::with_capacity(threads);
-            {
-                let (mut f, mut tq, mut rl, mut ve, mut we, mut rw) = (
-                    &mut force[..],
-                    &mut torque[..],
-                    &mut roll[..],
-                    &mut vel_end[..],
-                    &mut omega_end[..],
-                    &mut rolling[..],
-                );
-                for r in &ranges {
-                    let len = r.len();
-                    let (f0, f1) = std::mem::take(&mut f).split_at_mut(len);
-                    let (t0, t1) = std::mem::take(&mut tq).split_at_mut(len);
-                    let (r0, r1) = std::mem::take(&mut rl).split_at_mut(len);
-                    let (v0, v1) = std::mem::take(&mut ve).split_at_mut(len);
-                    let (w0, w1) = std::mem::take(&mut we).split_at_mut(len);
-                    debug_assert!(r.start.is_multiple_of(WALL_BLOCK));
-                    let (b0, b1) = std::mem::take(&mut rw).split_at_mut(len.div_ceil(WALL_BLOCK));
-                    sums.push(SumJob {
-                        i0: r.start,
-                        force: f0,
-                        torque: t0,
-                        roll: r0,
-                        vel_end: v0,
-                        omega_end: w0,
-                        rolling: b0,
-                    });
-                    (f, tq, rl, ve, we, rw) = (f1, t1, r1, v1, w1, b1);
+            let StepScratch { vel_end, omega_end, roll, rolling, next } = scratch;
+            debug_assert!(ranges.iter().all(|r| r.start.is_multiple_of(WALL_BLOCK) || r.is_empty()));
+            let block_ranges: Vec<_> =
+                ranges.iter().map(|r| r.start.div_ceil(WALL_BLOCK)..r.end.div_ceil(WALL_BLOCK)).collect();
+            let mut nexts: Vec<Option<[&mut [DVec3]; 5]>> = match drift {
+                Some(_) => {
+                    let [a, b, c, d, e] = next;
+                    let mut parts = [a, b, c, d, e].map(|v| split_ranges(v, &ranges).into_iter());
+                    (0..threads).map(|_| Some(parts.each_mut().map(|p| p.next().expect("a part per range")))).collect()
                 }
-            }
+                None => (0..threads).map(|_| None).collect(),
+            };
+            let mut sums: Vec<SumJob<'_>> = split_ranges(force, &ranges)
+                .into_iter()
+                .zip(split_ranges(torque, &ranges))
+                .zip(split_ranges(roll, &ranges))
+                .zip(split_ranges(vel_end, &ranges).into_iter().zip(split_ranges(omega_end, &ranges)))
+                .zip(split_ranges(rolling, &block_ranges).into_iter().zip(nexts.iter_mut()))
+                .zip(&ranges)
+                .map(|(((((force, torque), roll), (vel_end, omega_end)), (rolling, next)), r)| SumJob {
+                    i0: r.start,
+                    force,
+                    torque,
+                    roll,
+                    vel_end,
+                    omega_end,
+                    rolling,
+                    next: next.take(),
+                    max_d2: 0.0,
+                })
+                .collect();
             // A block is the thread's whose range holds its first particle.
             let block_owner = |k: usize| {
                 let i = if k < pair_blocks { pairs[k * PAIR_BLOCK].0 as usize } else { (k - pair_blocks) * WALL_BLOCK };
@@ -1211,9 +1249,14 @@ impl World {
                 &|job| run_job(ctx, job),
                 &mut sums,
                 &|k| k,
-                &|s, jobs| sum_job(ctx, s, jobs, kick),
+                &|s, jobs| sum_job(ctx, s, jobs, kick, drift),
             );
+            if drift.is_some() {
+                let known = !ctx.ref_pos.is_empty();
+                max_d2 = Some(if known { sums.iter().fold(0.0_f64, |m, s| m.max(s.max_d2)) } else { f64::INFINITY });
+            }
         }
+        self.next_drifted = max_d2;
         if kick {
             std::mem::swap(&mut self.vel, &mut self.scratch.vel_end);
             std::mem::swap(&mut self.omega, &mut self.scratch.omega_end);
@@ -1324,19 +1367,25 @@ impl World {
     }
 
     fn run_here(&mut self, n: u64) -> Result<()> {
-        for _ in 0..n {
-            self.step_here()?;
+        // The state may have been edited since the last run.
+        self.next_drifted = None;
+        for k in 0..n {
+            // The last step of the run leaves the next step's kick and drift to the next run.
+            self.step_here(k + 1 < n)?;
         }
+        self.next_drifted = None;
         Ok(())
     }
 
-    fn step_here(&mut self) -> Result<()> {
+    /// One step; with `then_drift`, the force evaluation also does the next step's first half
+    /// kick and drift.
+    fn step_here(&mut self, then_drift: bool) -> Result<()> {
         let h = 0.5 * self.dt;
         if self.steps == 0 && self.ref_pos.is_empty() {
             self.vel_pred.copy_from_slice(&self.vel);
             self.omega_pred.copy_from_slice(&self.omega);
             self.ensure_neighbours();
-            self.forces(false);
+            self.forces(false, None);
             self.check_overlaps()?;
             self.reset_totals();
             self.events.clear();
@@ -1349,7 +1398,19 @@ impl World {
         // previous forces, for the energy accounting (the forces themselves use the half-step
         // velocities, as LIGGGHTS' nve/sphere does), and the largest displacement since the last
         // neighbour build.
-        let max_d2 = self.kick_and_drift(dt);
+        let max_d2 = match self.next_drifted.take() {
+            // Done by the last force evaluation (the same operations, on the same particles).
+            Some(max_d2) if self.scratch.next[0].len() == self.len() => {
+                let [x, v, w, vp, wp] = &mut self.scratch.next;
+                std::mem::swap(&mut self.pos, x);
+                std::mem::swap(&mut self.vel, v);
+                std::mem::swap(&mut self.omega, w);
+                std::mem::swap(&mut self.vel_pred, vp);
+                std::mem::swap(&mut self.omega_pred, wp);
+                max_d2
+            }
+            _ => self.kick_and_drift(dt),
+        };
         if let Some(d) = &mut self.drum {
             d.theta += d.omega * self.dt;
         }
@@ -1373,7 +1434,7 @@ impl World {
             self.ensure_neighbours_moved(max_d2);
         }
         // The forces and the second half kick (with the rolling work at the end-of-step spins).
-        self.forces(true);
+        self.forces(true, then_drift.then_some(dt));
         self.check_overlaps()?;
         if self.steps.is_multiple_of(256) {
             self.check()?;
@@ -1495,7 +1556,7 @@ fn range_of(ranges: &[std::ops::Range<usize>], i: usize) -> usize {
 /// acts in is `tau . omega(n+1) dt`; with the half-step spin instead, a constant torque whose
 /// relative spin flips sign from step to step (neighbours spinning alike) would be booked
 /// `|tau| |w|` per step that it never takes.
-fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>, kick: bool) {
+fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>, kick: bool, drift: Option<f64>) {
     let (i0, len) = (s.i0, s.force.len());
     for (m, ((f, tq), rl)) in s.force.iter_mut().zip(s.torque.iter_mut()).zip(s.roll.iter_mut()).enumerate() {
         *f = ctx.gravity * ctx.mass[i0 + m];
@@ -1552,7 +1613,7 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
             add(o, s);
         }
     }
-    for c in i0 / WALL_BLOCK..(i0 + len).div_ceil(WALL_BLOCK) {
+    for c in i0.div_ceil(WALL_BLOCK)..(i0 + len).div_ceil(WALL_BLOCK) {
         let Job::Walls { out, .. } = jobs.get(pair_blocks + c) else { unreachable!("wall blocks come last") };
         for o in &out.wall_hits {
             let Some(m) = mine(o.i) else { continue };
@@ -1571,6 +1632,37 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
     }
     for ((e, w), rl) in s.rolling.iter_mut().zip(s.omega_end.chunks(WALL_BLOCK)).zip(s.roll.chunks(WALL_BLOCK)) {
         *e = -w.iter().zip(rl).map(|(w, r)| r.dot(*w)).sum::<f64>();
+    }
+    // The next step's first half kick and drift, as in `World::kick_and_drift`.
+    if let (Some(dt), Some([x1, v1, w1, vp1, wp1])) = (drift, &mut s.next) {
+        let mut d2 = 0.0_f64;
+        let refs = ctx.ref_pos.get(i0..i0 + len).unwrap_or(&[]);
+        let known = !refs.is_empty() || len == 0;
+        let (kicks, pos) = (&ctx.kick[i0..i0 + len], &ctx.pos[i0..i0 + len]);
+        for (m, ((((f, tq), kk), (v0, w0)), ((x0, x1), (v1, (w1, (vp1, wp1)))))) in s
+            .force
+            .iter()
+            .zip(s.torque.iter())
+            .zip(kicks)
+            .zip(s.vel_end.iter().zip(s.omega_end.iter()))
+            .zip(
+                pos.iter()
+                    .zip(x1.iter_mut())
+                    .zip(v1.iter_mut().zip(w1.iter_mut().zip(vp1.iter_mut().zip(wp1.iter_mut())))),
+            )
+            .enumerate()
+        {
+            let v = *v0 + *f * kk[0];
+            let w = *w0 + *tq * kk[1];
+            let x = *x0 + v * dt;
+            (*x1, *v1, *w1) = (x, v, w);
+            *vp1 = v + *f * kk[0];
+            *wp1 = w + *tq * kk[1];
+            if known {
+                d2 = d2.max(x.distance_squared(refs[m]));
+            }
+        }
+        s.max_d2 = d2;
     }
 }
 
