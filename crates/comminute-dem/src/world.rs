@@ -1990,3 +1990,49 @@ fn wall_block(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mill::MillSpec;
+
+    #[test]
+    fn thread_ranges_cover_the_particles_in_whole_wall_blocks_and_share_the_work() {
+        let spec = MillSpec::default();
+        let mut w = spec.build().unwrap();
+        if let Some(d) = &mut w.drum {
+            d.omega = spec.omega();
+        }
+        w.run(4000).unwrap();
+        let n = w.len();
+        for threads in 1..=5 {
+            w.set_threads(threads).unwrap();
+            w.run(1).unwrap();
+            let ranges = w.thread_ranges();
+            assert_eq!(ranges.len(), threads);
+            assert_eq!(ranges[0].start, 0);
+            assert_eq!(ranges[threads - 1].end, n);
+            for r in ranges.windows(2) {
+                assert_eq!(r[0].end, r[1].start, "{ranges:?}");
+            }
+            assert!(ranges.iter().all(|r| r.start.is_multiple_of(WALL_BLOCK) || r.is_empty()), "{ranges:?}");
+            // Each share of the expected work is within one wall block of the mean.
+            let mut cost = vec![RANGE_PARTICLE_COST; n];
+            for (&(i, _), c) in w.pairs.iter().zip(&w.pair_contacts) {
+                cost[i as usize] += if c.active { RANGE_CONTACT_COST } else { 1.0 };
+            }
+            for (c, busy) in cost.iter_mut().zip(&w.wall_busy) {
+                *c += RANGE_WALL_CONTACT_COST * f64::from(busy.count_ones());
+            }
+            let total: f64 = cost.iter().sum();
+            let block_max = cost.chunks(WALL_BLOCK).map(|c| c.iter().sum::<f64>()).fold(0.0, f64::max);
+            for r in &ranges {
+                let share: f64 = cost[r.clone()].iter().sum();
+                assert!(
+                    (share - total / threads as f64).abs() <= block_max,
+                    "{threads} threads, {ranges:?}: {share} of {total}"
+                );
+            }
+        }
+    }
+}

@@ -205,6 +205,35 @@ fn results_do_not_depend_on_the_number_of_threads() {
 }
 
 #[test]
+fn a_run_of_many_steps_equals_the_same_steps_run_one_at_a_time() {
+    // Within a run, each force evaluation also does the next step's first half kick and
+    // drift; a run of one step does them at its start: both must give the same trajectory.
+    for threads in [1, 2] {
+        let spec = MillSpec { threads, ..MillSpec::default() };
+        let start = || {
+            let mut w = spec.build().unwrap();
+            if let Some(d) = &mut w.drum {
+                d.omega = spec.omega();
+            }
+            // Until the charge has landed and tumbles (0.12 s).
+            w.run(16000).unwrap();
+            w
+        };
+        let (mut a, mut b) = (start(), start());
+        a.run(400).unwrap();
+        for _ in 0..400 {
+            b.step().unwrap();
+        }
+        assert!(a.totals.pair_contact_steps > 0 && a.totals.wall_contact_steps > 0);
+        assert_eq!(a.pos, b.pos, "{threads} threads");
+        assert_eq!(a.vel, b.vel, "{threads} threads");
+        assert_eq!(a.omega, b.omega, "{threads} threads");
+        assert_eq!(a.totals, b.totals, "{threads} threads");
+        assert_eq!(a.take_events(), b.take_events(), "{threads} threads");
+    }
+}
+
+#[test]
 fn results_of_a_large_world_do_not_depend_on_the_number_of_threads() {
     // Many pair and wall blocks per thread, and threads' particle ranges that move with the
     // contacts at each neighbour build: a 0.45 m mill of 10 mm balls (about 5,000) in their
