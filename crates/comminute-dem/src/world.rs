@@ -232,6 +232,12 @@ const RANGE_CONTACT_COST: f64 = 33.0;
 /// The work of a wall contact, in the units of [`RANGE_PARTICLE_COST`].
 const RANGE_WALL_CONTACT_COST: f64 = 50.0;
 
+/// Worlds of up to this many particles do the next step's first half kick and drift in the
+/// force evaluation ([`World::forces`]): it saves a hand-over of work between threads, a few
+/// microseconds per step, but writes five more arrays; in larger worlds memory traffic
+/// dominates and the kick and drift stay a pass of their own, in place.
+const FUSED_DRIFT_MAX: usize = 16384;
+
 /// Pairs per block of the force evaluation.
 const PAIR_BLOCK: usize = 192;
 /// Particles per block of the wall loop.
@@ -1434,7 +1440,7 @@ impl World {
             self.ensure_neighbours_moved(max_d2);
         }
         // The forces and the second half kick (with the rolling work at the end-of-step spins).
-        self.forces(true, then_drift.then_some(dt));
+        self.forces(true, (then_drift && self.len() <= FUSED_DRIFT_MAX).then_some(dt));
         self.check_overlaps()?;
         if self.steps.is_multiple_of(256) {
             self.check()?;
@@ -1625,45 +1631,39 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
     if !kick {
         return;
     }
-    for (m, (v, w)) in s.vel_end.iter_mut().zip(s.omega_end.iter_mut()).enumerate() {
-        let kk = ctx.kick[i0 + m];
-        *v = ctx.vel[i0 + m] + s.force[m] * kk[0];
-        *w = ctx.omega[i0 + m] + s.torque[m] * kk[1];
-    }
-    for ((e, w), rl) in s.rolling.iter_mut().zip(s.omega_end.chunks(WALL_BLOCK)).zip(s.roll.chunks(WALL_BLOCK)) {
-        *e = -w.iter().zip(rl).map(|(w, r)| r.dot(*w)).sum::<f64>();
-    }
-    // The next step's first half kick and drift, as in `World::kick_and_drift`.
-    if let (Some(dt), Some([x1, v1, w1, vp1, wp1])) = (drift, &mut s.next) {
-        let mut d2 = 0.0_f64;
-        let refs = ctx.ref_pos.get(i0..i0 + len).unwrap_or(&[]);
-        let known = !refs.is_empty() || len == 0;
-        let (kicks, pos) = (&ctx.kick[i0..i0 + len], &ctx.pos[i0..i0 + len]);
-        for (m, ((((f, tq), kk), (v0, w0)), ((x0, x1), (v1, (w1, (vp1, wp1)))))) in s
-            .force
-            .iter()
-            .zip(s.torque.iter())
-            .zip(kicks)
-            .zip(s.vel_end.iter().zip(s.omega_end.iter()))
-            .zip(
-                pos.iter()
-                    .zip(x1.iter_mut())
-                    .zip(v1.iter_mut().zip(w1.iter_mut().zip(vp1.iter_mut().zip(wp1.iter_mut())))),
-            )
-            .enumerate()
-        {
-            let v = *v0 + *f * kk[0];
-            let w = *w0 + *tq * kk[1];
-            let x = *x0 + v * dt;
-            (*x1, *v1, *w1) = (x, v, w);
-            *vp1 = v + *f * kk[0];
-            *wp1 = w + *tq * kk[1];
-            if known {
-                d2 = d2.max(x.distance_squared(refs[m]));
+    // One pass: the second half kick, the rolling work of each block of particles at the
+    // end-of-step spins and, with `drift`, the next step's first half kick and drift (the same
+    // operations as `World::kick_and_drift`). Large worlds are limited by memory traffic: each
+    // pass over the particles costs.
+    let (vel, omega, kicks, pos) =
+        (&ctx.vel[i0..i0 + len], &ctx.omega[i0..i0 + len], &ctx.kick[i0..i0 + len], &ctx.pos[i0..i0 + len]);
+    let refs = ctx.ref_pos.get(i0..i0 + len).unwrap_or(&[]);
+    let mut d2 = 0.0_f64;
+    let mut next = s.next.as_mut().map(|[x, v, w, vp, wp]| (&mut **x, &mut **v, &mut **w, &mut **vp, &mut **wp));
+    for (c, e) in s.rolling.iter_mut().enumerate() {
+        let ms = c * WALL_BLOCK..((c + 1) * WALL_BLOCK).min(len);
+        let mut rolling = 0.0;
+        for m in ms {
+            let (f, tq, kk) = (s.force[m], s.torque[m], kicks[m]);
+            let v = vel[m] + f * kk[0];
+            let w = omega[m] + tq * kk[1];
+            (s.vel_end[m], s.omega_end[m]) = (v, w);
+            rolling -= s.roll[m].dot(w);
+            if let (Some(dt), Some((x1, v1, w1, vp1, wp1))) = (drift, &mut next) {
+                let v = v + f * kk[0];
+                let w = w + tq * kk[1];
+                let x = pos[m] + v * dt;
+                (x1[m], v1[m], w1[m]) = (x, v, w);
+                vp1[m] = v + f * kk[0];
+                wp1[m] = w + tq * kk[1];
+                if let Some(r) = refs.get(m) {
+                    d2 = d2.max(x.distance_squared(*r));
+                }
             }
         }
-        s.max_d2 = d2;
+        *e = rolling;
     }
+    s.max_d2 = d2;
 }
 
 /// Evaluates one block of a force evaluation into its output.
