@@ -514,6 +514,40 @@ mod tests {
     }
 
     #[test]
+    fn a_panicking_item_fails_the_phases_and_leaves_the_team_usable() {
+        let team = Team::new(2).unwrap();
+        for bad in [0usize, 5] {
+            // Item `bad` panics, on whichever thread runs it: the other items still finish, the
+            // call panics, and the team runs the next call normally.
+            let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                let mut a: Vec<usize> = (0..6).collect();
+                let mut b = vec![0usize; 2];
+                phases(
+                    Some(&team),
+                    &mut a,
+                    &|k| k % 2,
+                    &|x| {
+                        if *x == bad {
+                            panic!("item {bad}");
+                        }
+                    },
+                    &mut b,
+                    &|k| k,
+                    &|y, all_a| *y = (0..all_a.len()).map(|k| *all_a.get(k)).sum(),
+                );
+            }));
+            assert!(result.is_err(), "item {bad}");
+            let mut a: Vec<usize> = (0..6).collect();
+            let mut b = vec![0usize; 2];
+            phases(Some(&team), &mut a, &|k| k % 2, &|x| *x += 1, &mut b, &|k| k, &|y, all_a| {
+                *y = (0..all_a.len()).map(|k| *all_a.get(k)).sum()
+            });
+            assert_eq!(a, [1, 2, 3, 4, 5, 6]);
+            assert_eq!(b, [21, 21]);
+        }
+    }
+
+    #[test]
     fn phases_run_every_item_once_and_the_second_after_the_first() {
         for threads in [1, 2, 3] {
             let team = Team::new(threads).unwrap();
