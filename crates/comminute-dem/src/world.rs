@@ -1573,59 +1573,64 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
         let m = (p as usize).wrapping_sub(i0);
         (m < len).then_some(m)
     };
-    // For each particle, in pair order: first the pairs `(q, p)` of smaller `q` (in blocks of
-    // pairs wholly below the range only those joining a particle of another range can reach it:
-    // the block's cross list), then its own pairs `(p, r)`; the blocks of pairs above the range
-    // cannot reach it (`i < j`).
-    let add = |o: &PairHit, s: &mut SumJob<'_>| {
-        let (i, j) = ctx.pairs[o.k as usize];
-        let (mi, mj) = (mine(i), mine(j));
-        if o.flags & HIT_TOUCHING != 0 {
-            if let Some(m) = mi {
-                s.force[m] += o.force_i;
-                s.torque[m] += o.torque_i;
+    {
+        // Of length `len`: the range checks above are the bounds checks.
+        let (force, torque, roll) = (&mut s.force[..len], &mut s.torque[..len], &mut s.roll[..len]);
+        // For each particle, in pair order: first the pairs `(q, p)` of smaller `q` (in blocks of
+        // pairs wholly below the range only those joining a particle of another range can reach
+        // it: the block's cross list), then its own pairs `(p, r)`; the blocks of pairs above the
+        // range cannot reach it (`i < j`).
+        let mut add = |o: &PairHit| {
+            let (i, j) = ctx.pairs[o.k as usize];
+            let (mi, mj) = (mine(i), mine(j));
+            if o.flags & HIT_TOUCHING != 0 {
+                if let Some(m) = mi {
+                    force[m] += o.force_i;
+                    torque[m] += o.torque_i;
+                }
+                if let Some(m) = mj {
+                    force[m] -= o.force_i;
+                    torque[m] += o.torque_j;
+                }
             }
-            if let Some(m) = mj {
-                s.force[m] -= o.force_i;
-                s.torque[m] += o.torque_j;
+            if o.flags & HIT_ACTIVE != 0 {
+                if let Some(m) = mi {
+                    roll[m] += o.roll_i;
+                }
+                if let Some(m) = mj {
+                    roll[m] += o.roll_j;
+                }
+            }
+        };
+        let n_pairs = ctx.pairs.len();
+        let pair_blocks = n_pairs.div_ceil(PAIR_BLOCK);
+        debug_assert_eq!(jobs.len(), pair_blocks + ctx.pos.len().div_ceil(WALL_BLOCK));
+        for b in 0..pair_blocks {
+            let k0 = b * PAIR_BLOCK;
+            let (first_i, last_i) =
+                (ctx.pairs[k0].0 as usize, ctx.pairs[(k0 + PAIR_BLOCK).min(n_pairs) - 1].0 as usize);
+            if first_i >= i0 + len {
+                break;
+            }
+            let Job::Pairs { out, .. } = jobs.get(b) else { unreachable!("pair blocks come first") };
+            if last_i < i0 {
+                for &h in &out.cross {
+                    add(&out.pair_hits[h as usize]);
+                }
+                continue;
+            }
+            for o in &out.pair_hits {
+                add(o);
             }
         }
-        if o.flags & HIT_ACTIVE != 0 {
-            if let Some(m) = mi {
-                s.roll[m] += o.roll_i;
+        for c in i0.div_ceil(WALL_BLOCK)..(i0 + len).div_ceil(WALL_BLOCK) {
+            let Job::Walls { out, .. } = jobs.get(pair_blocks + c) else { unreachable!("wall blocks come last") };
+            for o in &out.wall_hits {
+                let Some(m) = mine(o.i) else { continue };
+                force[m] += o.force;
+                torque[m] += o.torque;
+                roll[m] += o.roll;
             }
-            if let Some(m) = mj {
-                s.roll[m] += o.roll_j;
-            }
-        }
-    };
-    let n_pairs = ctx.pairs.len();
-    let pair_blocks = n_pairs.div_ceil(PAIR_BLOCK);
-    debug_assert_eq!(jobs.len(), pair_blocks + ctx.pos.len().div_ceil(WALL_BLOCK));
-    for b in 0..pair_blocks {
-        let k0 = b * PAIR_BLOCK;
-        let (first_i, last_i) = (ctx.pairs[k0].0 as usize, ctx.pairs[(k0 + PAIR_BLOCK).min(n_pairs) - 1].0 as usize);
-        if first_i >= i0 + len {
-            break;
-        }
-        let Job::Pairs { out, .. } = jobs.get(b) else { unreachable!("pair blocks come first") };
-        if last_i < i0 {
-            for &h in &out.cross {
-                add(&out.pair_hits[h as usize], s);
-            }
-            continue;
-        }
-        for o in &out.pair_hits {
-            add(o, s);
-        }
-    }
-    for c in i0.div_ceil(WALL_BLOCK)..(i0 + len).div_ceil(WALL_BLOCK) {
-        let Job::Walls { out, .. } = jobs.get(pair_blocks + c) else { unreachable!("wall blocks come last") };
-        for o in &out.wall_hits {
-            let Some(m) = mine(o.i) else { continue };
-            s.force[m] += o.force;
-            s.torque[m] += o.torque;
-            s.roll[m] += o.roll;
         }
     }
     if !kick {
@@ -1639,16 +1644,21 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
         (&ctx.vel[i0..i0 + len], &ctx.omega[i0..i0 + len], &ctx.kick[i0..i0 + len], &ctx.pos[i0..i0 + len]);
     let refs = ctx.ref_pos.get(i0..i0 + len).unwrap_or(&[]);
     let mut d2 = 0.0_f64;
-    let mut next = s.next.as_mut().map(|[x, v, w, vp, wp]| (&mut **x, &mut **v, &mut **w, &mut **vp, &mut **wp));
+    let mut next = s
+        .next
+        .as_mut()
+        .map(|[x, v, w, vp, wp]| (&mut x[..len], &mut v[..len], &mut w[..len], &mut vp[..len], &mut wp[..len]));
+    let (force, torque, roll) = (&s.force[..len], &s.torque[..len], &s.roll[..len]);
+    let (vel_end, omega_end) = (&mut s.vel_end[..len], &mut s.omega_end[..len]);
     for (c, e) in s.rolling.iter_mut().enumerate() {
         let ms = c * WALL_BLOCK..((c + 1) * WALL_BLOCK).min(len);
         let mut rolling = 0.0;
         for m in ms {
-            let (f, tq, kk) = (s.force[m], s.torque[m], kicks[m]);
+            let (f, tq, kk) = (force[m], torque[m], kicks[m]);
             let v = vel[m] + f * kk[0];
             let w = omega[m] + tq * kk[1];
-            (s.vel_end[m], s.omega_end[m]) = (v, w);
-            rolling -= s.roll[m].dot(w);
+            (vel_end[m], omega_end[m]) = (v, w);
+            rolling -= roll[m].dot(w);
             if let (Some(dt), Some((x1, v1, w1, vp1, wp1))) = (drift, &mut next) {
                 let v = v + f * kk[0];
                 let w = w + tq * kk[1];
