@@ -72,6 +72,9 @@ fn dem_mill_resumes_exactly_from_its_checkpoint() {
     assert_eq!(probe["mill"]["lifter_face_angle_deg"], 60.0);
     assert_eq!(probe["mill"]["ball_mm"], 20.0);
     assert!(probe["resumed_at_s"].is_null());
+    // Without --threads a mill runs on all cores.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert_eq!(probe["threads"], cores as u64);
     let m = revolutions_for(&probe, 1000);
     let (once, twice) = (format!("{m}"), format!("{}", 2.0 * m));
     let (whole, first, second) = (dir.path().join("whole.json"), dir.path().join("a.json"), dir.path().join("b.json"));
@@ -79,7 +82,7 @@ fn dem_mill_resumes_exactly_from_its_checkpoint() {
     let a = ok_json(&strs(&args(&small_mill(&once), &["--checkpoint", first.to_str().unwrap()])));
     let b = ok_json(&strs(&args(
         &small_mill(&once),
-        &["--resume", first.to_str().unwrap(), "--checkpoint", second.to_str().unwrap(), "--threads", "2"],
+        &["--resume", first.to_str().unwrap(), "--checkpoint", second.to_str().unwrap(), "--threads", "1"],
     )));
     assert_eq!(w["steps"], b["steps"]);
     assert_eq!(w["steps"].as_u64().unwrap(), a["steps"].as_u64().unwrap() + 1000);

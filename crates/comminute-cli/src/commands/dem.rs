@@ -19,6 +19,8 @@ use crate::common::{json, num, progress_bar, progress_update, write_file};
 
 /// DEM commands.
 #[derive(Subcommand, Debug)]
+// Parsed once per process: the size of the variants does not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum DemCommand {
     /// Run a standard mill from its parameters (defaults: the CT13 / LIGGGHTS lab mill).
     Mill(MillArgs),
@@ -33,7 +35,7 @@ pub struct RunArgs {
     pub config: PathBuf,
     #[command(flatten)]
     pub output: OutputArgs,
-    /// Threads (a scene's `[run] threads` otherwise; 1 for mills).
+    /// Threads (a scene's `[run] threads` otherwise; all cores for mills).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Write the final state to this file (JSON), to continue with --resume.
@@ -162,9 +164,10 @@ pub struct MillArgs {
     /// Spectrum cut-off (J).
     #[arg(long, default_value_t = 1e-4)]
     pub cutoff_j: f64,
-    /// Threads of the contact loops (results are identical for any number).
-    #[arg(long, default_value_t = 1)]
-    pub threads: usize,
+    /// Threads (default: all cores; results are identical for any number). For many runs at
+    /// once, give each `--threads 1`.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Write the state at the end of the run to this file (JSON), to continue with --resume.
     #[arg(long, value_name = "FILE.json")]
     pub checkpoint: Option<PathBuf>,
@@ -306,8 +309,13 @@ fn ball_sizes(a: &MillArgs) -> Result<Vec<BallSize>> {
     Ok(sizes)
 }
 
+/// The threads of a mill: `--threads`, or all cores.
+fn mill_threads(threads: Option<usize>) -> usize {
+    threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
 fn mill(global: &Global, a: &MillArgs) -> Result<String> {
-    if a.threads == 0 {
+    if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
     let ball_sizes = ball_sizes(a)?;
@@ -355,7 +363,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         warmup_revolutions: a.warmup_revs,
         measure_revolutions: a.measure_revs,
         cutoff_j: a.cutoff_j,
-        threads: a.threads,
+        threads: mill_threads(a.threads),
         ..MillSpec::default()
     };
     for (name, v) in [("--diameter-m", a.diameter_m), ("--length-m", a.length_m), ("--measure-revs", a.measure_revs)] {
@@ -607,7 +615,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
     match read_dem_config(&a.config)? {
         DemConfig::Mill(m) => {
             let mut spec = crate::commands::simulate::mill_spec(&m);
-            spec.threads = a.threads.unwrap_or(1);
+            spec.threads = mill_threads(a.threads);
             let mut mill_json = serde_json::to_value(&m)?;
             if m.ball_sizes_mm.is_some()
                 && let Some(t) = mill_json.as_object_mut()
@@ -626,7 +634,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
         }
         DemConfig::OreMill(m, ore) => {
             let mut spec = crate::commands::simulate::mill_spec(&m);
-            spec.threads = a.threads.unwrap_or(1);
+            spec.threads = mill_threads(a.threads);
             let user = match &global.materials {
                 Some(p) => comminute_io::material_toml::read_materials(p)?,
                 None => Vec::new(),

@@ -119,9 +119,10 @@ pub fn mill_spec(m: &MillToml) -> MillSpec {
     }
 }
 
-/// Runs the DEM of `m` (single thread), with a progress bar unless `quiet`.
-pub fn dem_record(m: &MillToml, quiet: bool) -> Result<DemRecord> {
-    let spec = mill_spec(m);
+/// Runs the DEM of `m` on `threads` threads (the results do not depend on it), with a progress
+/// bar unless `quiet`.
+pub fn dem_record(m: &MillToml, quiet: bool, threads: usize) -> Result<DemRecord> {
+    let spec = MillSpec { threads: threads.max(1), ..mill_spec(m) };
     let bar = progress_bar("DEM ", quiet);
     let mut progress = |f: f64| progress_update(&bar, f);
     let r = run_mill(&spec, &mut progress).context("DEM of the mill")?;
@@ -343,7 +344,11 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
     };
     let mat = material(global, &cfg, &cfg.material)?;
     let dem = match cfg.environment {
-        EnvironmentSource::Dem => Some(dem_record(&cfg.mill, a.quiet || global.json)?),
+        EnvironmentSource::Dem => {
+            // One mill: all cores (a sweep runs its mills one per core instead).
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            Some(dem_record(&cfg.mill, a.quiet || global.json, threads)?)
+        }
         EnvironmentSource::Tables { .. } => None,
     };
     let (env, power_w) = environment(&cfg, dem.as_ref())?;

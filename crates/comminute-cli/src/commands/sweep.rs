@@ -58,7 +58,8 @@ fn cached_dem(mill: &MillToml, cache: &Path) -> Result<(DemRecord, bool)> {
             return Ok((rec, true));
         }
     }
-    let rec = dem_record(mill, true)?;
+    // One thread: the mills of a sweep run side by side, one per core.
+    let rec = dem_record(mill, true, 1)?;
     write_file(&file, &serde_json::to_string(&rec)?)?;
     Ok((rec, false))
 }
