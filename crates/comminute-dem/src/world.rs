@@ -170,15 +170,24 @@ struct BlockOut {
     /// Pair blocks: the hits (indices in `pair_hits`) whose two particles are in the ranges of
     /// different threads (see [`World::thread_ranges`]): what the sums of other threads read.
     cross: Vec<u32>,
-    /// Sums over the block's contacts: dissipated energies (J), contacts, the torque on the drum
-    /// with and without the rolling reaction (N m), the walls' work (J), and `tau . Omega_wall`
-    /// of the rolling torques against a turning wall (W, for the rolling work).
+    /// Sums over the block's contacts.
+    totals: BlockTotals,
+}
+
+/// Sums over the contacts of one block of a force evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+struct BlockTotals {
+    /// Dissipated energies (J).
     e_n: f64,
     e_t: f64,
     contacts: u64,
+    /// The torque on the drum with and without the rolling reaction (N m).
     drum_torque: f64,
     drum_torque_rolling: f64,
+    /// The walls' work (J).
     wall_work: f64,
+    /// `tau . Omega_wall` of the rolling torques against a turning wall (W, for the rolling
+    /// work).
     rolling_spin: f64,
 }
 
@@ -188,13 +197,7 @@ struct BlockOut {
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(align(128))]
 struct BlockSums {
-    e_n: f64,
-    e_t: f64,
-    contacts: u64,
-    drum_torque: f64,
-    drum_torque_rolling: f64,
-    wall_work: f64,
-    rolling_spin: f64,
+    totals: BlockTotals,
     worst_overlap: (f64, u32),
     /// Lengths of [`BlockOut::events`] and [`BlockOut::angles`].
     events: u32,
@@ -204,13 +207,7 @@ struct BlockSums {
 impl BlockOut {
     fn sums(&self) -> BlockSums {
         BlockSums {
-            e_n: self.e_n,
-            e_t: self.e_t,
-            contacts: self.contacts,
-            drum_torque: self.drum_torque,
-            drum_torque_rolling: self.drum_torque_rolling,
-            wall_work: self.wall_work,
-            rolling_spin: self.rolling_spin,
+            totals: self.totals,
             worst_overlap: self.worst_overlap,
             events: self.events.len() as u32,
             angles: self.angles.len() as u32,
@@ -1055,13 +1052,7 @@ impl World {
             self.range_starts.clear();
             self.range_starts.push(0);
             if threads > 1 {
-                let mut cost = vec![RANGE_PARTICLE_COST; n];
-                for (&(i, _), c) in self.pairs.iter().zip(&self.pair_contacts) {
-                    cost[i as usize] += if c.active { RANGE_CONTACT_COST } else { 1.0 };
-                }
-                for (c, busy) in cost.iter_mut().zip(&self.wall_busy) {
-                    *c += RANGE_WALL_CONTACT_COST * f64::from(busy.count_ones());
-                }
+                let cost = self.range_costs();
                 let total: f64 = cost.iter().sum();
                 let mut acc = 0.0;
                 for (i, c) in cost.iter().enumerate() {
@@ -1077,6 +1068,19 @@ impl World {
         }
         let s = &self.range_starts;
         (0..threads).map(|t| s[t]..s.get(t + 1).copied().unwrap_or(n)).collect()
+    }
+
+    /// The expected work of each particle in a step, for [`World::thread_ranges`]: its pairs in
+    /// the neighbour list (as `i`), those in contact, its wall contacts.
+    fn range_costs(&self) -> Vec<f64> {
+        let mut cost = vec![RANGE_PARTICLE_COST; self.len()];
+        for (&(i, _), c) in self.pairs.iter().zip(&self.pair_contacts) {
+            cost[i as usize] += if c.active { RANGE_CONTACT_COST } else { 1.0 };
+        }
+        for (c, busy) in cost.iter_mut().zip(&self.wall_busy) {
+            *c += RANGE_WALL_CONTACT_COST * f64::from(busy.count_ones());
+        }
+        cost
     }
 
     /// Threads of the running team (1 without one).
@@ -1097,7 +1101,6 @@ impl World {
     /// preferably on the same pairs, walls and particles from step to step (they stay in its
     /// cache). The outcome does not depend on the number of threads.
     fn forces(&mut self, kick: bool, drift: Option<f64>) {
-        self.next_drifted = None;
         let drift = drift.filter(|_| kick);
         let n = self.len();
         let (dt, t) = (self.dt, self.time);
@@ -1276,9 +1279,9 @@ impl World {
             if sums.events > 0 {
                 self.events.extend_from_slice(&out.events);
             }
-            e_n += sums.e_n;
-            e_t += sums.e_t;
-            pair_contacts += sums.contacts;
+            e_n += sums.totals.e_n;
+            e_t += sums.totals.e_t;
+            pair_contacts += sums.totals.contacts;
             if let Some(b) = &mut breakage {
                 for o in &out.pair_hits {
                     let k = o.k as usize;
@@ -1301,13 +1304,14 @@ impl World {
         let mut wall_contacts = 0u64;
         let mut rolling_spin = 0.0;
         for (out, sums) in self.block_out[pair_blocks..blocks].iter().zip(&self.block_sums[pair_blocks..]) {
-            e_n += sums.e_n;
-            e_t += sums.e_t;
-            wall_contacts += sums.contacts;
-            drum_torque += sums.drum_torque;
-            drum_torque_rolling += sums.drum_torque_rolling;
-            wall_work += sums.wall_work;
-            rolling_spin += sums.rolling_spin;
+            let b = &sums.totals;
+            e_n += b.e_n;
+            e_t += b.e_t;
+            wall_contacts += b.contacts;
+            drum_torque += b.drum_torque;
+            drum_torque_rolling += b.drum_torque_rolling;
+            wall_work += b.wall_work;
+            rolling_spin += b.rolling_spin;
             if let Some(b) = &mut breakage {
                 for o in out.wall_hits.iter().filter(|o| o.load_w > 0.0) {
                     let share = b.spec.wall_share[self.material[o.i as usize] as usize];
@@ -1379,7 +1383,6 @@ impl World {
             // The last step of the run leaves the next step's kick and drift to the next run.
             self.step_here(k + 1 < n)?;
         }
-        self.next_drifted = None;
         Ok(())
     }
 
@@ -1457,26 +1460,14 @@ impl World {
         let n = self.len();
         let known = self.ref_pos.len() == n;
         let ranges = self.thread_ranges();
-        let mut jobs = Vec::with_capacity(ranges.len());
-        {
-            let (mut v, mut w, mut x, mut vp, mut wp) = (
-                &mut self.vel[..],
-                &mut self.omega[..],
-                &mut self.pos[..],
-                &mut self.vel_pred[..],
-                &mut self.omega_pred[..],
-            );
-            for r in &ranges {
-                let len = r.len();
-                let (v0, v1) = std::mem::take(&mut v).split_at_mut(len);
-                let (w0, w1) = std::mem::take(&mut w).split_at_mut(len);
-                let (x0, x1) = std::mem::take(&mut x).split_at_mut(len);
-                let (p0, p1) = std::mem::take(&mut vp).split_at_mut(len);
-                let (q0, q1) = std::mem::take(&mut wp).split_at_mut(len);
-                jobs.push((r.start, v0, w0, x0, p0, q0, 0.0_f64));
-                (v, w, x, vp, wp) = (v1, w1, x1, p1, q1);
-            }
-        }
+        let mut jobs: Vec<_> = split_ranges(&mut self.vel, &ranges)
+            .into_iter()
+            .zip(split_ranges(&mut self.omega, &ranges))
+            .zip(split_ranges(&mut self.pos, &ranges))
+            .zip(split_ranges(&mut self.vel_pred, &ranges).into_iter().zip(split_ranges(&mut self.omega_pred, &ranges)))
+            .zip(&ranges)
+            .map(|((((v, w), x), (vp, wp)), r)| (r.start, v, w, x, vp, wp, 0.0_f64))
+            .collect();
         let (force, torque, kick, refs) = (&self.force, &self.torque, &self.kick, &self.ref_pos);
         one_phase(self.team.0.as_ref(), &mut jobs, &|k| k, &|(k0, v, w, x, vp, wp, max_d2)| {
             let ks = *k0..*k0 + v.len();
@@ -1697,7 +1688,7 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
     out.cross.clear();
     out.events.clear();
     out.worst_overlap = (0.0, 0);
-    (out.e_n, out.e_t, out.contacts) = (0.0, 0.0, 0);
+    out.totals = BlockTotals::default();
     let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
     let pairs = &ctx.pairs[k0..k0 + contacts.len()];
     let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
@@ -1788,9 +1779,9 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
         c.tau_i = f.rolling_torque_i;
         c.tau_j = f.rolling_torque_j;
         let (e_n, e_t) = (f.power_normal_w * dt, f.power_tangential_w * dt);
-        out.e_n += e_n;
-        out.e_t += e_t;
-        out.contacts += 1;
+        out.totals.e_n += e_n;
+        out.totals.e_t += e_t;
+        out.totals.contacts += 1;
         out.pair_hits.push(PairHit {
             k: (k0 + m) as u32,
             flags: HIT_TOUCHING | HIT_ACTIVE,
@@ -1827,8 +1818,7 @@ fn wall_block(
     out.events.clear();
     out.angles.clear();
     out.worst_overlap = (0.0, 0);
-    (out.e_n, out.e_t, out.contacts) = (0.0, 0.0, 0);
-    (out.drum_torque, out.drum_torque_rolling, out.wall_work, out.rolling_spin) = (0.0, 0.0, 0.0, 0.0);
+    out.totals = BlockTotals::default();
     let (pos, vel, omega, vel_pred, omega_pred, radius, mass) =
         (ctx.pos, ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.radius, ctx.mass);
     let (drum, meshes, dt, t) = (ctx.drum, ctx.meshes, ctx.dt, ctx.t);
@@ -1871,22 +1861,7 @@ fn wall_block(
         out.wall_found.extend(contacts.iter().copied());
         out.wall_spans.push((m as u32, start, out.wall_found.len() as u32));
     }
-    let BlockOut {
-        wall_found,
-        wall_spans,
-        wall_hits,
-        events,
-        angles,
-        worst_overlap,
-        e_n,
-        e_t,
-        contacts: n_contacts,
-        drum_torque,
-        drum_torque_rolling,
-        wall_work,
-        rolling_spin,
-        ..
-    } = out;
+    let BlockOut { wall_found, wall_spans, wall_hits, events, angles, worst_overlap, totals, .. } = out;
     for &(m, start, end) in wall_spans.iter() {
         let m = m as usize;
         let (slots, busy) = (&mut slots[m], &mut busy[m]);
@@ -1952,7 +1927,7 @@ fn wall_block(
             c.tau_j = DVec3::ZERO;
             c.wall_spin = if couple { wall_omega } else { DVec3::ZERO };
             o.roll += f.rolling_torque_i;
-            *rolling_spin += f.rolling_torque_i.dot(c.wall_spin);
+            totals.rolling_spin += f.rolling_torque_i.dot(c.wall_spin);
             o.e_n += f.power_normal_w * dt;
             o.e_t += f.power_tangential_w * dt;
             o.contacts += 1;
@@ -1990,12 +1965,12 @@ fn wall_block(
             *busy = seen;
         }
         if o.contacts > 0 {
-            *e_n += o.e_n;
-            *e_t += o.e_t;
-            *n_contacts += u64::from(o.contacts);
-            *drum_torque += o.drum_torque;
-            *drum_torque_rolling += o.drum_torque_rolling;
-            *wall_work += o.wall_work;
+            totals.e_n += o.e_n;
+            totals.e_t += o.e_t;
+            totals.contacts += u64::from(o.contacts);
+            totals.drum_torque += o.drum_torque;
+            totals.drum_torque_rolling += o.drum_torque_rolling;
+            totals.wall_work += o.wall_work;
             wall_hits.push(o);
         }
     }
@@ -2027,13 +2002,7 @@ mod tests {
             }
             assert!(ranges.iter().all(|r| r.start.is_multiple_of(WALL_BLOCK) || r.is_empty()), "{ranges:?}");
             // Each share of the expected work is within one wall block of the mean.
-            let mut cost = vec![RANGE_PARTICLE_COST; n];
-            for (&(i, _), c) in w.pairs.iter().zip(&w.pair_contacts) {
-                cost[i as usize] += if c.active { RANGE_CONTACT_COST } else { 1.0 };
-            }
-            for (c, busy) in cost.iter_mut().zip(&w.wall_busy) {
-                *c += RANGE_WALL_CONTACT_COST * f64::from(busy.count_ones());
-            }
+            let cost = w.range_costs();
             let total: f64 = cost.iter().sum();
             let block_max = cost.chunks(WALL_BLOCK).map(|c| c.iter().sum::<f64>()).fold(0.0, f64::max);
             for r in &ranges {
