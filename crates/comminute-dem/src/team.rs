@@ -64,6 +64,29 @@ unsafe impl Send for Shared {}
 pub(crate) struct Team {
     shared: Arc<Shared>,
     handles: Vec<JoinHandle<()>>,
+    /// The item slots of [`phases`], kept from call to call (no allocation per step).
+    claims: Mutex<Claims>,
+}
+
+/// The slots of the items of the two phases of [`phases`] and the threads' arrivals. Each holds
+/// the number of the call in which it was last claimed, finished or arrived, so that a new call
+/// (a new number) finds them all free without resetting them.
+#[derive(Default)]
+struct Claims {
+    call: u64,
+    a: Vec<Padded<Slot>>,
+    b: Vec<Padded<Slot>>,
+    arrived: Vec<Padded<AtomicU64>>,
+}
+
+impl Claims {
+    /// At least `n` slots of `v`, the first `n` of them.
+    fn slots<T: Default>(v: &mut Vec<Padded<T>>, n: usize) -> &[Padded<T>] {
+        if v.len() < n {
+            v.resize_with(n, || Padded(T::default()));
+        }
+        &v[..n]
+    }
 }
 
 impl Team {
@@ -81,7 +104,7 @@ impl Team {
             finished: Condvar::new(),
             task: UnsafeCell::new(None),
         });
-        let mut team = Team { shared, handles: Vec::new() };
+        let mut team = Team { shared, handles: Vec::new(), claims: Mutex::new(Claims::default()) };
         for k in 1..threads.max(1) {
             let s = Arc::clone(&team.shared);
             let h = std::thread::Builder::new().name(format!("comminute-dem-{k}")).spawn(move || worker(&s, k))?;
@@ -267,46 +290,50 @@ const STEAL_AFTER: Duration = Duration::from_micros(20);
 /// Spins before a waiting thread starts yielding its core.
 const SPINS_BEFORE_YIELD: u32 = 1 << 14;
 
-/// The state of one item of a phase.
+/// The state of one item of a phase: the numbers of the calls of [`phases`] in which it was
+/// last claimed and finished (see [`Claims`]).
 #[derive(Default)]
 struct Slot {
-    /// A thread has taken the item (exactly one wins the swap).
-    claimed: AtomicBool,
-    /// Its run is over (released by the thread that ran it).
-    finished: AtomicBool,
+    /// A thread has taken the item in this call (exactly one wins the swap).
+    claimed: AtomicU64,
+    /// Its run in this call is over (released by the thread that ran it).
+    finished: AtomicU64,
 }
 
-/// The claims of one phase: each item is run by exactly one thread.
-struct Phase {
-    slots: Vec<Padded<Slot>>,
+/// The claims of one phase of call `call`: each item is run by exactly one thread.
+struct Phase<'s> {
+    slots: &'s [Padded<Slot>],
     done: Padded<AtomicUsize>,
+    call: u64,
 }
 
-/// The threads that have joined a broadcast.
-type Arrived = [Padded<AtomicBool>];
+/// The threads that have joined a broadcast (in the call whose number they hold).
+type Arrived = [Padded<AtomicU64>];
 
 /// Marks an item finished when its run ends, even by a panic (other threads wait for it).
-struct Finish<'a>(&'a Slot, &'a AtomicUsize);
+struct Finish<'a>(&'a Slot, &'a AtomicUsize, u64);
 
 impl Drop for Finish<'_> {
     fn drop(&mut self) {
-        self.0.finished.store(true, Ordering::Release);
+        self.0.finished.store(self.2, Ordering::Release);
         self.1.fetch_add(1, Ordering::Release);
     }
 }
 
-impl Phase {
-    fn new(n: usize) -> Self {
-        Self { slots: (0..n).map(|_| Padded(Slot::default())).collect(), done: Padded(AtomicUsize::new(0)) }
+impl<'s> Phase<'s> {
+    fn new(slots: &'s [Padded<Slot>], call: u64) -> Self {
+        Self { slots, done: Padded(AtomicUsize::new(0)), call }
     }
 
     /// Runs item `k` if no thread has taken it; whether this thread did.
     fn take(&self, k: usize, run: &mut dyn FnMut(usize)) -> bool {
         let slot = &self.slots[k];
-        if slot.claimed.load(Ordering::Relaxed) || slot.claimed.swap(true, Ordering::Acquire) {
+        if slot.claimed.load(Ordering::Relaxed) == self.call
+            || slot.claimed.swap(self.call, Ordering::Acquire) == self.call
+        {
             return false;
         }
-        let _finish = Finish(slot, &self.done);
+        let _finish = Finish(slot, &self.done, self.call);
         run(k);
         true
     }
@@ -326,7 +353,7 @@ impl Phase {
             self.take(k, run);
         }
         for k in (0..n).rev() {
-            if !arrived.get(owner(k)).is_some_and(|a| a.load(Ordering::Relaxed)) {
+            if arrived.get(owner(k)).is_none_or(|a| a.load(Ordering::Relaxed) != self.call) {
                 self.take(k, run);
             }
         }
@@ -352,8 +379,8 @@ impl Phase {
     /// Waits until item `k` is finished, running it here if no thread has taken it.
     fn wait_for(&self, k: usize, run: &mut dyn FnMut(usize)) {
         let mut spins = 0u32;
-        while !self.slots[k].finished.load(Ordering::Acquire) {
-            if !self.slots[k].claimed.load(Ordering::Relaxed) {
+        while self.slots[k].finished.load(Ordering::Acquire) != self.call {
+            if self.slots[k].claimed.load(Ordering::Relaxed) != self.call {
                 self.take(k, run);
             }
             spins = spins.saturating_add(1);
@@ -382,7 +409,7 @@ enum FinishedInner<'s, A> {
     /// Without a team: the first phase is over.
     Done(&'s [A]),
     /// On the team: items are read as they finish.
-    Running { items: &'s Items<A>, phase: &'s Phase, first: &'s (dyn Fn(&mut A) + Sync) },
+    Running { items: &'s Items<A>, phase: &'s Phase<'s>, first: &'s (dyn Fn(&mut A) + Sync) },
 }
 
 impl<A: Sync> Finished<'_, A> {
@@ -437,9 +464,14 @@ pub(crate) fn phases<A: Send + Sync, B: Send>(
         b.iter_mut().for_each(|x| second(x, &done));
         return;
     };
-    let (pa, pb) = (Phase::new(a.len()), Phase::new(b.len()));
-    let arrived: Vec<Padded<AtomicBool>> = (0..team.threads()).map(|_| Padded(AtomicBool::new(false))).collect();
-    let arrived = &arrived[..];
+    // If a panic in an earlier call poisoned the lock, the slots are still good: a new call
+    // number frees them all, and no thread is still inside that call.
+    let mut claims = team.claims.lock().unwrap_or_else(|e| e.into_inner());
+    claims.call += 1;
+    let Claims { call, a: slots_a, b: slots_b, arrived } = &mut *claims;
+    let (pa, pb) =
+        (Phase::new(Claims::slots(slots_a, a.len()), *call), Phase::new(Claims::slots(slots_b, b.len()), *call));
+    let arrived = Claims::slots(arrived, team.threads());
     let ia = Items(a.as_mut_ptr(), a.len());
     let ib = Items(b.as_mut_ptr(), b.len());
     let (ia, ib, pa, pb) = (&ia, &ib, &pa, &pb);
@@ -449,7 +481,7 @@ pub(crate) fn phases<A: Send + Sync, B: Send>(
         let mut run_a = |k: usize| first(unsafe { &mut *ia.0.add(k) });
         let finished = Finished { inner: FinishedInner::Running { items: ia, phase: pa, first } };
         let mut run_b = |k: usize| second(unsafe { &mut *ib.0.add(k) }, &finished);
-        arrived[who.min(arrived.len() - 1)].store(true, Ordering::Relaxed);
+        arrived[who.min(arrived.len() - 1)].store(pa.call, Ordering::Relaxed);
         pa.run_own(who, arrived, a_owner, &mut run_a);
         pb.run_own(who, arrived, b_owner, &mut run_b);
         pa.finish(&mut run_a);
