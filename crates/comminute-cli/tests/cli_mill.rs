@@ -118,7 +118,7 @@ fn dem_run_of_a_mill_config_checkpoints_and_resumes() {
     assert_eq!(a["mill"]["liner"], "trapezoid");
     let b = ok_json(&["dem", "run", c, "--resume", ck.to_str().unwrap()]);
     assert_eq!(b["resumed_at_s"], a["simulated_s"]);
-    // VTK snapshots of a continued run are numbered on after those in the folder.
+    // VTK snapshots of a continued run are numbered on after those of the runs before it.
     let out = dir.path().join("out");
     let o = out.to_str().unwrap();
     let vtk = ["--out", o, "--vtk-every-s", "1"];
@@ -134,6 +134,21 @@ fn dem_run_of_a_mill_config_checkpoints_and_resumes() {
     ok_json(&[&["dem", "run", c, "--resume", ck.to_str().unwrap()][..], &vtk].concat());
     assert_eq!(count(), 2 * n0, "the continued run's snapshots come after the first run's");
     assert!(out.join(format!("vtk/particles_{n0:05}.vtu")).exists());
+    // Also into another folder: the checkpoint counts the snapshots written before it.
+    let out2 = dir.path().join("out2");
+    let vtk2 = ["--out", out2.to_str().unwrap(), "--vtk-every-s", "1"];
+    ok_json(&[&["dem", "run", c, "--resume", ck.to_str().unwrap()][..], &vtk2].concat());
+    assert!(out2.join(format!("vtk/particles_{n0:05}.vtu")).exists());
+    assert!(!out2.join("vtk/particles_00000.vtu").exists());
+    // A checkpoint of a version that did not count them: numbered after the folder's files.
+    let mut old: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&ck).unwrap()).unwrap();
+    assert_eq!(old["snapshots"], n0);
+    old.as_object_mut().unwrap().remove("snapshots");
+    let old_ck = dir.path().join("old.json");
+    std::fs::write(&old_ck, old.to_string()).unwrap();
+    ok_json(&[&["dem", "run", c, "--resume", old_ck.to_str().unwrap()][..], &vtk].concat());
+    assert_eq!(count(), 3 * n0);
+    assert!(out.join(format!("vtk/particles_{:05}.vtu", 2 * n0)).exists());
     assert!(b["simulated_s"].as_f64().unwrap() > a["simulated_s"].as_f64().unwrap());
     // The same checkpoint with another [mill] is refused.
     let other = dir.path().join("other.toml");

@@ -320,6 +320,11 @@ pub struct MillCheckpoint {
     pub omega_rad_s: f64,
     /// Measuring windows run so far.
     pub windows: u32,
+    /// Snapshots handed out so far ([`run_mill_from`], over all the runs that led to
+    /// this state), so that a continued run numbers its snapshots on; `None` in checkpoints of
+    /// versions that did not count them.
+    #[serde(default)]
+    pub snapshots: Option<u64>,
     /// The world.
     pub world: World,
 }
@@ -797,16 +802,17 @@ pub fn run_mill_from(
     let ball_sizes = spec.ball_counts()?;
     let phases = spec.phases();
     let omega = spec.omega();
-    let (mut w, spin_up_step, warmup_end_step, windows, resumed_at_s) = match start {
-        None => (spec.build()?, phases.settle, phases.settle + phases.warmup, 0, None),
+    let (mut w, spin_up_step, warmup_end_step, windows, resumed_at_s, snapshots_before) = match start {
+        None => (spec.build()?, phases.settle, phases.settle + phases.warmup, 0, None, Some(0)),
         Some(cp) => {
             spec.check_checkpoint(&cp)?;
             let mut w = cp.world;
             w.set_threads(spec.threads)?;
             let t = w.time;
-            (w, cp.spin_up_step, cp.warmup_end_step, cp.windows, Some(t))
+            (w, cp.spin_up_step, cp.warmup_end_step, cp.windows, Some(t), cp.snapshots)
         }
     };
+    let mut snapshots = 0u64;
     let dt = w.dt;
     let settle_steps = spin_up_step.saturating_sub(w.steps);
     let warm_steps = warmup_end_step.saturating_sub(w.steps.max(spin_up_step));
@@ -847,6 +853,7 @@ pub fn run_mill_from(
             && k.is_multiple_of(every)
         {
             f(&w)?;
+            snapshots += 1;
         }
         let to_snap = snap_every.map_or(CHUNK, |e| e - k % e);
         let n = CHUNK.min(to_snap).min(measure_steps - k);
@@ -903,6 +910,7 @@ pub fn run_mill_from(
             warmup_end_step,
             omega_rad_s: omega,
             windows: windows + 1,
+            snapshots: snapshots_before.map(|s| s + snapshots),
             world: w,
         },
     })

@@ -61,7 +61,8 @@ pub struct OutputArgs {
     #[arg(long)]
     pub collisions: bool,
     /// Write VTK (.vtu) snapshots of the balls and the drum every this many seconds of the
-    /// measuring window, to OUT/vtk/ (mills; needs --out).
+    /// measuring window, to OUT/vtk/ (mills; needs --out). A continued run (--resume) numbers
+    /// its snapshots on after those of the runs before it.
     #[arg(long)]
     pub vtk_every_s: Option<f64>,
     /// No progress bar.
@@ -460,8 +461,12 @@ pub fn execute_mill(
             }
             let dir = out.join("vtk");
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-            // A continued run numbers its snapshots on after those already in the folder.
-            let mut k = if start.is_some() { existing_snapshots(&dir) } else { 0 };
+            // A continued run numbers its snapshots on after those of the runs before it (as its
+            // checkpoint counts them; a checkpoint of an older version: after those in the folder).
+            let mut k = match &start {
+                None => 0,
+                Some(cp) => cp.snapshots.map_or_else(|| existing_snapshots(&dir), |n| n as usize),
+            };
             let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
                 let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| [p.x, p.y, p.z]).collect();
                 let vel: Vec<[f64; 3]> = w.vel.iter().map(|v| [v.x, v.y, v.z]).collect();
