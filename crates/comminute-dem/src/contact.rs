@@ -44,7 +44,7 @@ use crate::error::{DemError, Result};
 use comminute_core::CoreError;
 
 /// `2 sqrt(5/6)`, the prefactor of the Hertz-Mindlin damping coefficients (M-35).
-const TWO_SQRT_5_6: f64 = 1.825_741_858_350_553_8;
+pub(crate) const TWO_SQRT_5_6: f64 = 1.825_741_858_350_553_8;
 
 /// Below this magnitude (rad/s) an angular velocity has no direction and the constant
 /// directional rolling torque (M-36) is set to zero, which avoids a division by zero.

@@ -45,6 +45,7 @@ pub mod contact;
 pub mod dwt;
 pub mod error;
 pub mod events;
+mod lanes;
 pub mod mesh;
 pub mod mill;
 pub mod neighbor;

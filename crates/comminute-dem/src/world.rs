@@ -11,9 +11,12 @@
 
 use glam::DVec3;
 
-use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force_pred};
+use crate::contact::{
+    ContactForces, ContactGeometry, ContactHistory, NormalModel, PairParams, RollingModel, contact_force_pred,
+};
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
+use crate::lanes::{F, LaneKind, Lanes, V, Width, contact_forces};
 use crate::mesh::{MESH_WALL_ID_BASE, MeshMotion, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
 use crate::neighbor::{Pair, build_pairs_periodic, periodic_shift};
 use crate::spectrum::angle_from_bottom;
@@ -286,6 +289,10 @@ struct ForceCtx<'a> {
     /// meshes' grids).
     mesh_candidates: Option<(&'a [u32], &'a [u32])>,
     histogram: bool,
+    /// The kind of law all particle pairs share, if they share one (then their contacts are
+    /// evaluated several at once).
+    pair_kind: Option<LaneKind>,
+    lane_width: Width,
     /// `[h / m, h / I]` of each particle (the second half kick).
     kick: &'a [[f64; 2]],
     /// The particles of each thread ([`World::thread_ranges`]).
@@ -580,6 +587,9 @@ pub struct World {
     /// largest squared displacement since the last neighbour build (`None`: not done).
     #[serde(skip)]
     next_drifted: Option<f64>,
+    /// How many contacts the kernels evaluate at once (the results do not depend on it).
+    #[serde(skip)]
+    pub(crate) lane_width: Width,
     /// The largest overlap a contact may reach, as a fraction of the smaller radius of the pair
     /// (of the particle's radius at a wall), before a step fails with [`DemError::Unstable`]
     /// (default [`DEFAULT_MAX_OVERLAP_FRACTION`]). Pairs excluded after a breakage are not
@@ -647,6 +657,7 @@ impl World {
             range_starts: Vec::new(),
             range_key: None,
             next_drifted: None,
+            lane_width: Width::Auto,
             max_overlap_fraction: DEFAULT_MAX_OVERLAP_FRACTION,
         }
     }
@@ -1170,6 +1181,7 @@ impl World {
             scratch,
             gravity,
             ref_pos,
+            lane_width,
             ..
         } = self;
         let ctx = ForceCtx {
@@ -1194,6 +1206,11 @@ impl World {
             wall_clear: if wall_clear.len() == n { wall_clear } else { &[] },
             mesh_candidates: mesh_candidates.built.then_some((&mesh_candidates.start[..], &mesh_candidates.tris[..])),
             histogram: shell_histogram.is_some() && self_steps.is_multiple_of(HISTOGRAM_EVERY),
+            pair_kind: match &*materials {
+                Some(t) => LaneKind::shared(t.pair.iter()),
+                None => Some(LaneKind::of(ball_ball)),
+            },
+            lane_width: *lane_width,
             kick: kicks,
             ranges: &ranges,
             ref_pos: if ref_pos.len() == n { ref_pos } else { &[] },
@@ -1689,7 +1706,7 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
     out.events.clear();
     out.worst_overlap = (0.0, 0);
     out.totals = BlockTotals::default();
-    let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
+    let (pos, radius, t) = (ctx.pos, ctx.radius, ctx.t);
     let pairs = &ctx.pairs[k0..k0 + contacts.len()];
     let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
     let mut touching = [(0u32, 0.0f64); PAIR_BLOCK];
@@ -1734,34 +1751,142 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
         n_touching += 1;
     }
     // The touching pairs, in pair order: a loop without the screening's unpredictable branch,
-    // whose contacts are independent of each other.
+    // whose contacts are independent of each other, several at once.
+    let touching = &touching[..n_touching];
+    match (ctx.pair_kind, ctx.lane_width) {
+        (Some(kind), Width::Auto) => touching_pairs_widest(ctx, k0, contacts, touching, out, kind),
+        (Some(kind), Width::Portable) => {
+            touching_pairs::<2>(ctx, k0, contacts, touching, out, Some(kind), gather3, gather);
+        }
+        (kind, _) => touching_pairs::<1>(ctx, k0, contacts, touching, out, kind, gather3, gather),
+    }
+    cross_pairs(ctx, out);
+}
+
+/// [`touching_pairs`] with the widest vectors of the processor.
+fn touching_pairs_widest(
+    ctx: &ForceCtx<'_>,
+    k0: usize,
+    contacts: &mut [Contact],
+    touching: &[(u32, f64)],
+    out: &mut BlockOut,
+    kind: LaneKind,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has the AVX2 instructions.
+            unsafe { touching_pairs_avx2(ctx, k0, contacts, touching, out, kind) };
+            return;
+        }
+    }
+    touching_pairs::<2>(ctx, k0, contacts, touching, out, Some(kind), gather3, gather);
+}
+
+/// [`touching_pairs`] with AVX2 vectors of 4 lanes.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn touching_pairs_avx2(
+    ctx: &ForceCtx<'_>,
+    k0: usize,
+    contacts: &mut [Contact],
+    touching: &[(u32, f64)],
+    out: &mut BlockOut,
+    kind: LaneKind,
+) {
+    let n = ctx.pos.len();
+    assert!([ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred].iter().all(|a| a.len() == n));
+    assert!(ctx.radius.len() == n && ctx.mass.len() == n);
+    // SAFETY (both): the processor has AVX2 (this function's feature), and `touching_pairs`
+    // gathers only indices of particles (below `n`, checked there) from arrays of `n` items.
+    touching_pairs::<4>(
+        ctx,
+        k0,
+        contacts,
+        touching,
+        out,
+        Some(kind),
+        |a, idx| unsafe { crate::lanes::gather3_avx2(a, idx) },
+        |a, idx| unsafe { crate::lanes::gather_avx2(a, idx) },
+    );
+}
+
+/// The forces of the touching pairs `touching` (index in the block, squared distance) of the
+/// block of pairs from `k0`, `L` at a time ([`crate::lanes`]), in pair order. `kind` is the
+/// kind of law the pairs share; `None` (with `L` = 1): each pair's own.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn touching_pairs<const L: usize>(
+    ctx: &ForceCtx<'_>,
+    k0: usize,
+    contacts: &mut [Contact],
+    touching: &[(u32, f64)],
+    out: &mut BlockOut,
+    kind: Option<LaneKind>,
+    gather3: impl Fn(&[DVec3], &[usize; L]) -> V<L>,
+    gather: impl Fn(&[f64], &[usize; L]) -> F<L>,
+) {
+    let (pos, radius, dt, t) = (ctx.pos, ctx.radius, ctx.dt, ctx.t);
     let (vel, omega, vel_pred, omega_pred, mass) = (ctx.vel, ctx.omega, ctx.vel_pred, ctx.omega_pred, ctx.mass);
-    for &(m, dist2) in &touching[..n_touching] {
-        let m = m as usize;
-        let (i, j) = pairs[m];
-        let (iu, ju) = (i as usize, j as usize);
-        let c = &mut contacts[m];
-        let mut d = pos[iu] - pos[ju];
+    let pairs = &ctx.pairs[k0..k0 + contacts.len()];
+    let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
+    for chunk in touching.chunks(L) {
+        // Gather: lanes past the chunk's end repeat its last pair (their results are dropped).
+        let z = F::<L>::splat(0.0);
+        let lane = |l: usize| chunk[l.min(chunk.len() - 1)];
+        let ij: [(usize, usize); L] = std::array::from_fn(|l| {
+            let (i, j) = pairs[lane(l).0 as usize];
+            (i as usize, j as usize)
+        });
+        let n = pos.len();
+        assert!(ij.iter().all(|&(i, j)| i < n && j < n));
+        let (idx_i, idx_j) = (ij.map(|p| p.0), ij.map(|p| p.1));
+        let mut d = gather3(pos, &idx_i) - gather3(pos, &idx_j);
         if let Some(shifts) = shifts {
-            d.y += shifts[m];
+            d.y = d.y + F(std::array::from_fn(|l| shifts[lane(l).0 as usize]));
         }
-        let reach = radius[iu] + radius[ju];
+        let dist2 = F(std::array::from_fn(|l| lane(l).1));
+        let (ri, rj, mi, mj) =
+            (gather(radius, &idx_i), gather(radius, &idx_j), gather(mass, &idx_i), gather(mass, &idx_j));
+        let (vel_i, vel_j) = (gather3(vel, &idx_i), gather3(vel, &idx_j));
+        let (w_i, w_j) = (gather3(omega, &idx_i), gather3(omega, &idx_j));
+        let (vp_i, vp_j) = (gather3(vel_pred, &idx_i), gather3(vel_pred, &idx_j));
+        let (wp_i, wp_j) = (gather3(omega_pred, &idx_i), gather3(omega_pred, &idx_j));
+        let (mut e_star, mut g_star, mut beta, mut mu_s, mut mu_r, mut kn, mut kt) = (z, z, z, z, z, z, z);
+        for (l, &(iu, ju)) in ij.iter().enumerate() {
+            let p = pair_params(ctx.materials, ctx.ball_ball, ctx.material[iu], ctx.material[ju]);
+            (e_star.0[l], g_star.0[l], beta.0[l], mu_s.0[l], mu_r.0[l]) = (p.e_star, p.g_star, p.beta, p.mu_s, p.mu_r);
+            if let NormalModel::LinearSpringDashpot { kn_n_per_m, kt_n_per_m } = p.normal {
+                (kn.0[l], kt.0[l]) = (kn_n_per_m, kt_n_per_m);
+            }
+        }
+        // The geometry, as ContactGeometry describes it.
         let dist = dist2.sqrt();
-        let nrm = d * (1.0 / dist);
-        let overlap = reach - dist;
-        let (ri, rj) = (radius[iu], radius[ju]);
-        let ratio = overlap / ri.min(rj);
-        if ratio > out.worst_overlap.0 {
-            out.worst_overlap = (ratio, if ri <= rj { i } else { j });
+        let nrm = (F::splat(1.0) / dist).times(d);
+        let overlap = (ri + rj) - dist;
+        let half = F::splat(0.5);
+        let (ai, aj) = (ri - half * overlap, rj - half * overlap);
+        let v_rel = (vel_i + w_i.cross((-ai).times(nrm))) - (vel_j + w_j.cross(aj.times(nrm)));
+        let v_pred = (vp_i + wp_i.cross((-ai).times(nrm))) - (vp_j + wp_j.cross(aj.times(nrm)));
+        let approach_begin = -v_rel.dot(nrm);
+        let approach = -v_pred.dot(nrm);
+        // The histories, after the start of the contacts that begin now.
+        let (mut xi, mut rolling_torque) = (V::<L>::ZERO, V::<L>::ZERO);
+        for (l, &(m, _)) in chunk.iter().enumerate() {
+            let (i, j) = pairs[m as usize];
+            let (ri, rj) = (ri.0[l], rj.0[l]);
+            let ratio = overlap.0[l] / ri.min(rj);
+            if ratio > out.worst_overlap.0 {
+                out.worst_overlap = (ratio, if ri <= rj { i } else { j });
+            }
+            let contact = &mut contacts[m as usize];
+            if !contact.active {
+                contact.begin(t, approach_begin.0[l]);
+            }
+            xi.set(l, contact.history.xi);
+            rolling_torque.set(l, contact.history.rolling_torque);
         }
-        let (ai, aj) = (ri - 0.5 * overlap, rj - 0.5 * overlap);
-        let v_rel = (vel[iu] + omega[iu].cross(-ai * nrm)) - (vel[ju] + omega[ju].cross(aj * nrm));
-        let v_pred = (vel_pred[iu] + omega_pred[iu].cross(-ai * nrm)) - (vel_pred[ju] + omega_pred[ju].cross(aj * nrm));
-        if !c.active {
-            c.begin(t, -v_rel.dot(nrm));
-        }
-        let (mi, mj) = (mass[iu], mass[ju]);
-        let g = ContactGeometry {
+        let c = Lanes {
             overlap,
             normal: nrm,
             r_eff: ri * rj / (ri + rj),
@@ -1769,30 +1894,65 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
             radius_i: ri,
             radius_j: rj,
             v_rel,
-            omega_i: omega[iu],
-            omega_j: omega[ju],
+            omega_i: w_i,
+            omega_j: w_j,
+            v_pred,
+            xi,
+            rolling_torque,
+            e_star,
+            g_star,
+            beta,
+            mu_s,
+            mu_r,
+            kn,
+            kt,
         };
-        let params = pair_params(ctx.materials, ctx.ball_ball, ctx.material[iu], ctx.material[ju]);
-        let f = contact_force_pred(&g, params, &mut c.history, dt, v_pred);
-        let approach = -v_pred.dot(nrm);
-        c.accumulate(&f, overlap, approach, dt);
-        c.tau_i = f.rolling_torque_i;
-        c.tau_j = f.rolling_torque_j;
-        let (e_n, e_t) = (f.power_normal_w * dt, f.power_tangential_w * dt);
-        out.totals.e_n += e_n;
-        out.totals.e_t += e_t;
-        out.totals.contacts += 1;
-        out.pair_hits.push(PairHit {
-            k: (k0 + m) as u32,
-            flags: HIT_TOUCHING | HIT_ACTIVE,
-            force_i: f.force_i,
-            torque_i: f.torque_i,
-            torque_j: f.torque_j,
-            load_w: if approach > 0.0 { f.fn_total.max(0.0) * approach } else { 0.0 },
-            roll_i: f.rolling_torque_i,
-            roll_j: f.rolling_torque_j,
+        let kind = kind.unwrap_or_else(|| {
+            let (i, j) = pairs[chunk[0].0 as usize];
+            LaneKind::of(pair_params(ctx.materials, ctx.ball_ball, ctx.material[i as usize], ctx.material[j as usize]))
         });
+        let f = contact_forces(&c, kind, dt);
+        for (l, &(m, _)) in chunk.iter().enumerate() {
+            let contact = &mut contacts[m as usize];
+            contact.history = f.history(l);
+            let fl = f.forces(l);
+            let approach = approach.0[l];
+            contact.accumulate(&fl, overlap.0[l], approach, dt);
+            contact.tau_i = fl.rolling_torque_i;
+            contact.tau_j = fl.rolling_torque_j;
+            let (e_n, e_t) = (fl.power_normal_w * dt, fl.power_tangential_w * dt);
+            out.totals.e_n += e_n;
+            out.totals.e_t += e_t;
+            out.totals.contacts += 1;
+            out.pair_hits.push(PairHit {
+                k: (k0 + m as usize) as u32,
+                flags: HIT_TOUCHING | HIT_ACTIVE,
+                force_i: fl.force_i,
+                torque_i: fl.torque_i,
+                torque_j: fl.torque_j,
+                load_w: if approach > 0.0 { fl.fn_total.max(0.0) * approach } else { 0.0 },
+                roll_i: fl.rolling_torque_i,
+                roll_j: fl.rolling_torque_j,
+            });
+        }
     }
+}
+
+/// Items `idx` of `a`, as lanes.
+#[inline(always)]
+fn gather3<const L: usize>(a: &[DVec3], idx: &[usize; L]) -> V<L> {
+    let v: [DVec3; L] = idx.map(|i| a[i]);
+    V { x: F(v.map(|v| v.x)), y: F(v.map(|v| v.y)), z: F(v.map(|v| v.z)) }
+}
+
+/// Items `idx` of `a`, as lanes.
+#[inline(always)]
+fn gather<const L: usize>(a: &[f64], idx: &[usize; L]) -> F<L> {
+    F(idx.map(|i| a[i]))
+}
+
+/// The pairs of the block's hits that reach from one thread's particles into another's.
+fn cross_pairs(ctx: &ForceCtx<'_>, out: &mut BlockOut) {
     if ctx.ranges.len() > 1 {
         for (h, o) in out.pair_hits.iter().enumerate() {
             let (i, j) = ctx.pairs[o.k as usize];
@@ -1980,6 +2140,48 @@ fn wall_block(
 mod tests {
     use super::*;
     use crate::mill::MillSpec;
+
+    /// The touching pairs evaluated 4 at a time (with AVX2 gathers, where the processor has
+    /// them), 2 at a time and one at a time give the same trajectory, energies and collisions,
+    /// bit for bit, on 1 and 2 threads.
+    #[test]
+    fn the_lane_widths_give_the_same_trajectory_bit_for_bit() {
+        // A small mill (51 balls of 20 mm), settled for 0.1 s and turning.
+        let spec =
+            MillSpec { diameter_m: 0.15, length_m: 0.1, filling: 0.2, ball_diameter_m: 0.02, ..MillSpec::default() };
+        let mut start = spec.build().unwrap();
+        start.run((0.1 / start.dt) as u64).unwrap();
+        if let Some(d) = &mut start.drum {
+            d.omega = spec.omega();
+        }
+        start.run(2000).unwrap();
+        start.take_events();
+        let mut reference: Option<Vec<u64>> = None;
+        for width in [Width::One, Width::Portable, Width::Auto] {
+            for threads in [1, 2] {
+                let mut w = start.clone();
+                w.lane_width = width;
+                w.set_threads(threads).unwrap();
+                w.run(3000).unwrap();
+                let t = w.totals;
+                let mut bits: Vec<u64> = [w.pos.as_slice(), &w.vel, &w.omega]
+                    .iter()
+                    .flat_map(|a| a.iter().flat_map(|v| [v.x, v.y, v.z]))
+                    .chain([t.e_normal, t.e_tangential, t.e_rolling, t.drum_torque_integral])
+                    .map(f64::to_bits)
+                    .collect();
+                let events = w.take_events();
+                assert!(events.len() > 20, "{} collisions", events.len());
+                bits.extend(
+                    events.iter().flat_map(|e| [e.e_normal_j, e.e_tangential_j, e.max_overlap_m]).map(f64::to_bits),
+                );
+                match &reference {
+                    None => reference = Some(bits),
+                    Some(r) => assert!(r == &bits, "{width:?} on {threads} threads differs"),
+                }
+            }
+        }
+    }
 
     #[test]
     fn thread_ranges_cover_the_particles_in_whole_wall_blocks_and_share_the_work() {
