@@ -262,6 +262,39 @@ fn dem_run_grinds_an_ore_charge_and_compares_with_the_population_balance() {
     assert!(e.contains("grind_time_s"), "{e}");
 }
 
+#[test]
+fn dem_run_grinds_an_ore_charge_with_a_ball_mix() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("ore.toml");
+    let text = TINY_ORE_MILL.replace("ball_mm = 10.0", "ball_sizes_mm = [12, 8]\nball_mass_fractions = [0.5, 0.5]");
+    std::fs::write(&cfg, &text).unwrap();
+    let out = tmp.path().join("out");
+    let s = ok_json(&[
+        "dem",
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--vtk-every-s",
+        "1",
+    ]);
+    // Both ball sizes in the charge (the snapshot's diameters), the ore ground and sampled.
+    let vtu = std::fs::read_to_string(out.join("vtk/particles_00000.vtu")).unwrap();
+    let at = vtu.find("Name=\"diameter_mm\"").unwrap();
+    let values = &vtu[vtu[at..].find('>').unwrap() + at + 1..];
+    let d: Vec<f64> = values[..values.find('<').unwrap()].split_whitespace().map(|v| v.parse().unwrap()).collect();
+    let n_balls = s["n_balls"].as_u64().unwrap() as usize;
+    for size in [12.0, 8.0] {
+        assert!(d[..n_balls].iter().any(|&x| (x - size).abs() < 1e-9), "no {size} mm ball in {:?}", &d[..n_balls]);
+    }
+    assert!(s["n_feed_particles"].as_u64().unwrap() > 10);
+    assert_eq!(std::fs::read_to_string(out.join("product.csv")).unwrap().lines().count(), 4);
+    // The population balance takes one ball size: it is skipped, and says why.
+    assert!(s["pbm_skipped"].as_str().unwrap().contains("one ball size"), "{}", s["pbm_skipped"]);
+    assert!(s["pbm_passing_final"].is_null() || s["pbm_passing_final"].as_array().is_some_and(|a| a.is_empty()));
+}
+
 /// The reference STL drum of the lab mill (8 square lifters), if the shared benchmarks are there.
 fn reference_stl() -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))

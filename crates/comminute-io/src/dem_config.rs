@@ -368,9 +368,6 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
             if m.periodic {
                 return Err(key_err(path, "mill.periodic", "an ore mill has end plates in this version"));
             }
-            if m.ball_sizes_mm.is_some() {
-                return Err(key_err(path, "mill.ball_sizes_mm", "an ore mill has one ball size in this version"));
-            }
             return Ok(DemConfig::OreMill(m, Box::new(ore)));
         }
         return Ok(DemConfig::Mill(m));

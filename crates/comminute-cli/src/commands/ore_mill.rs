@@ -54,6 +54,12 @@ pub fn pbm_prediction(spec: &OreMillSpec, r: &OreMillResult) -> Result<PbmPredic
             "the ore's t10 follows the JK model M-1; the mechanistic model uses M-2 (t10 = \"tavares\")".into(),
         );
     }
+    if mill.ball_size_distribution().len() > 1 {
+        return skip(format!(
+            "the mechanistic model takes one ball size in this version (the DEM grind has {})",
+            mill.ball_size_distribution().len()
+        ));
+    }
     let r_ball = r.world.radius[..r.n_balls].iter().fold(0.0_f64, |a, &x| a.max(x));
     let b = &mill.ball;
     let g_bb = ContactGeometry::from_bodies(r_ball, r_ball, b.young_pa, b.poisson, b.young_pa, b.poisson)?;
