@@ -465,6 +465,8 @@ impl World {
             )));
         }
         self.breakage = Some(Box::new(BreakageState::new(spec)));
+        // Breakage records and its excluded pairs name particles by index: keep the order.
+        self.sort_particles = false;
         self.sync_breakage()
     }
 
@@ -620,7 +622,7 @@ impl World {
             }
             if self.pair_contacts[k].active {
                 let ev = self.pair_contacts[k].event(CollisionKind::BallBall, a as u32, c as u32, t);
-                self.events.push(ev);
+                self.events.push(ev.with_ids(&self.id));
             }
             self.pair_contacts[k] = Contact::default();
         }
@@ -633,7 +635,8 @@ impl World {
         for s in 0..self.wall_slots[i].len() {
             let slot = self.wall_slots[i][s];
             if slot.wall_id != FREE && slot.contact.active {
-                self.events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
+                let ev = slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t);
+                self.events.push(ev.with_ids(&self.id));
             }
             self.wall_slots[i][s] = WallSlot::default();
         }
@@ -735,6 +738,9 @@ impl World {
         self.vel_pred.swap_remove(i);
         self.omega_pred.swap_remove(i);
         self.wall_slots.swap_remove(i);
+        if !self.id.is_empty() {
+            self.id.swap_remove(i);
+        }
         b.swap_remove(i);
         self.ref_pos.clear();
     }

@@ -39,3 +39,17 @@ pub struct CollisionEvent {
     #[serde(default)]
     pub e_loading_j: f64,
 }
+
+impl CollisionEvent {
+    /// The event with the particles named by their ids (`id[i]`; `id` empty: the indices are
+    /// the ids) instead of their indices.
+    pub(crate) fn with_ids(mut self, id: &[u32]) -> Self {
+        if !id.is_empty() {
+            self.i = id[self.i as usize];
+            if self.kind == CollisionKind::BallBall {
+                self.j = id[self.j as usize];
+            }
+        }
+        self
+    }
+}

@@ -468,6 +468,10 @@ impl MillSpec {
     /// copies for the whole run, which fluctuates like a charge of one layer and can lock arches
     /// of balls between two lifters that turn with the drum under large forces (a triangle mesh
     /// breaks the symmetry by itself through its round-off).
+    ///
+    /// The world keeps its balls in a spatial order ([`World::sort_particles`]): a run renumbers
+    /// them at its neighbour builds, and they keep their ids ([`World::id`]: the order of
+    /// insertion), by which collision events and [`World::indices_by_id`] name them.
     pub fn build(&self) -> Result<World> {
         let counts = self.ball_counts()?;
         let bb = PairParams::mix(
@@ -532,6 +536,9 @@ impl MillSpec {
             let v = DVec3::new(u(), u(), u());
             w.add_sphere(p, v, 0.5 * diameters[i], self.ball.density_kg_m3, 0);
         }
+        // The balls in a spatial order, renewed at neighbour builds: the threads' ranges stay
+        // regions of the charge as it mixes.
+        w.sort_particles = true;
         Ok(w)
     }
 
@@ -671,7 +678,18 @@ impl MillSpec {
                  same mill; only the measuring window, the cut-off and the threads may change)"
             )))
         };
-        if w.len() != fresh.len() || w.radius != fresh.radius || w.mass != fresh.mass {
+        // The balls by id (a run renumbers them in a spatial order).
+        let by_id = |v: &[f64]| {
+            let mut out = vec![f64::NAN; v.len()];
+            for (i, &x) in v.iter().enumerate() {
+                if let Some(o) = out.get_mut(w.id(i) as usize) {
+                    *o = x;
+                }
+            }
+            out
+        };
+        let same = |a: Vec<f64>, b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        if w.len() != fresh.len() || !same(by_id(&w.radius), &fresh.radius) || !same(by_id(&w.mass), &fresh.mass) {
             return differs("ball charge");
         }
         match (&w.drum, &fresh.drum) {
@@ -1358,7 +1376,10 @@ mod tests {
             w.drum.as_mut().unwrap().omega = spec.omega();
             let (mut end_events, mut wraps, mut events) = (0, 0, 0);
             let l = spec.length_m;
-            let mut last_y: Vec<f64> = w.pos.iter().map(|p| p.y).collect();
+            let mut last_y = vec![0.0; w.len()];
+            for (i, p) in w.pos.iter().enumerate() {
+                last_y[w.id(i) as usize] = p.y;
+            }
             for chunk in 0..200 {
                 if chunk == 60 {
                     w.reset_totals();
@@ -1370,7 +1391,9 @@ mod tests {
                         end_events += 1;
                     }
                 }
-                for (y, p) in last_y.iter_mut().zip(&w.pos) {
+                // By id: the mill renumbers its balls in a spatial order.
+                for (i, p) in w.pos.iter().enumerate() {
+                    let y = &mut last_y[w.id(i) as usize];
                     wraps += usize::from((p.y - *y).abs() > 0.5 * l);
                     *y = p.y;
                     let skin = 0.2 * 0.010;

@@ -67,6 +67,12 @@ impl Contact {
         self.max_overlap = self.max_overlap.max(overlap);
     }
 
+    /// The same contact seen from the other particle (the pair's order swapped).
+    fn flipped(&self) -> Self {
+        let history = ContactHistory { xi: -self.history.xi, rolling_torque: -self.history.rolling_torque };
+        Contact { history, tau_i: self.tau_j, tau_j: self.tau_i, ..*self }
+    }
+
     pub(crate) fn event(&self, kind: CollisionKind, i: u32, j: u32, t_end: f64) -> CollisionEvent {
         CollisionEvent {
             kind,
@@ -590,6 +596,18 @@ pub struct World {
     /// How many contacts the kernels evaluate at once (the results do not depend on it).
     #[serde(skip)]
     pub(crate) lane_width: Width,
+    /// Keep the particles in a spatial order, renewed at each neighbour build (off by default;
+    /// mills turn it on, [`crate::mill::MillSpec::build`]): a thread's range of particles is then a
+    /// region of the charge, and few pairs join two threads' ranges (as a charge mixes, particles
+    /// of one range spread over the whole mill otherwise). It renumbers the particles: their ids
+    /// ([`World::id`]) stay, and collision events name particles by id. Not with breakage
+    /// ([`World::enable_breakage`] turns it off).
+    #[serde(default)]
+    pub sort_particles: bool,
+    /// The id of each particle (its index when it was added), once the particles have been
+    /// renumbered; empty while the ids are the indices.
+    #[serde(default)]
+    pub(crate) id: Vec<u32>,
     /// The largest overlap a contact may reach, as a fraction of the smaller radius of the pair
     /// (of the particle's radius at a wall), before a step fails with [`DemError::Unstable`]
     /// (default [`DEFAULT_MAX_OVERLAP_FRACTION`]). Pairs excluded after a breakage are not
@@ -658,6 +676,8 @@ impl World {
             range_key: None,
             next_drifted: None,
             lane_width: Width::Auto,
+            sort_particles: false,
+            id: Vec::new(),
             max_overlap_fraction: DEFAULT_MAX_OVERLAP_FRACTION,
         }
     }
@@ -677,8 +697,112 @@ impl World {
         self.vel_pred.push(vel);
         self.omega_pred.push(DVec3::ZERO);
         self.wall_slots.push([WallSlot::default(); MAX_WALL_CONTACTS]);
+        if !self.id.is_empty() {
+            let next = self.id.iter().max().map_or(0, |m| m + 1);
+            self.id.push(next);
+        }
         self.ref_pos.clear();
         self.pos.len() - 1
+    }
+
+    /// The id of particle `i`: its index when it was added (particles keep their ids when
+    /// [`World::sort_particles`] renumbers them).
+    pub fn id(&self, i: usize) -> u32 {
+        self.id.get(i).copied().unwrap_or(i as u32)
+    }
+
+    /// The particles' indices in the order of their ids (for outputs that list particles in
+    /// the order they were added).
+    pub fn indices_by_id(&self) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        if !self.id.is_empty() {
+            order.sort_by_key(|&i| self.id[i]);
+        }
+        order
+    }
+
+    /// Renumbers the particles in a spatial order when [`World::sort_particles`] asks for it:
+    /// by cells of one largest diameter, along the particles' longest extent first (the drum
+    /// axis of a periodic drum last), so that contiguous ranges of particles are slabs of the
+    /// charge. Called at neighbour builds, before the pairs are listed; the contacts go with
+    /// their particles (a pair whose order turns is seen from its other particle). The same
+    /// positions give the same order, whatever the number of threads.
+    fn sort_spatially(&mut self) {
+        let n = self.len();
+        let r_max = self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
+        if !self.sort_particles || self.breakage.is_some() || n < 2 || r_max.is_nan() || r_max <= 0.0 {
+            return;
+        }
+        let (lo, hi) =
+            self.pos.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
+                (lo.min(*p), hi.max(*p))
+            });
+        let mut extent = (hi - lo).to_array();
+        if self.period_y().is_some() {
+            extent[1] = -1.0;
+        }
+        let mut axes = [0usize, 1, 2];
+        axes.sort_by(|&a, &b| extent[b].total_cmp(&extent[a]));
+        let cell = 2.0 * r_max;
+        let (lo, max_cell) = (lo.to_array(), (1u64 << 21) - 1);
+        let key = |p: &DVec3| {
+            let p = p.to_array();
+            axes.iter().fold(0u64, |k, &a| (k << 21) | (((p[a] - lo[a]) / cell).max(0.0) as u64).min(max_cell))
+        };
+        let keys: Vec<u64> = self.pos.iter().map(key).collect();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by_key(|&i| keys[i]);
+        if order.iter().enumerate().all(|(k, &i)| k == i) {
+            return;
+        }
+        self.renumber(&order);
+    }
+
+    /// Puts particle `order[k]` at index `k`, with its state, contacts and id.
+    fn renumber(&mut self, order: &[usize]) {
+        fn take<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            if v.len() == order.len() {
+                *v = order.iter().map(|&o| v[o]).collect();
+            }
+        }
+        debug_assert!(self.next_drifted.is_none());
+        let n = order.len();
+        if self.id.len() != n {
+            self.id = (0..n as u32).collect();
+        }
+        take(&mut self.pos, order);
+        take(&mut self.vel, order);
+        take(&mut self.omega, order);
+        take(&mut self.radius, order);
+        take(&mut self.mass, order);
+        take(&mut self.inertia, order);
+        take(&mut self.material, order);
+        take(&mut self.force, order);
+        take(&mut self.torque, order);
+        take(&mut self.vel_pred, order);
+        take(&mut self.omega_pred, order);
+        take(&mut self.wall_slots, order);
+        take(&mut self.wall_busy, order);
+        take(&mut self.kick, order);
+        take(&mut self.ref_pos, order);
+        take(&mut self.id, order);
+        let mut new_of = vec![0u32; n];
+        for (k, &o) in order.iter().enumerate() {
+            new_of[o] = k as u32;
+        }
+        let mut moved: Vec<(Pair, Contact)> = self
+            .pairs
+            .iter()
+            .zip(&self.pair_contacts)
+            .map(|(&(i, j), c)| {
+                let (a, b) = (new_of[i as usize], new_of[j as usize]);
+                if a < b { ((a, b), *c) } else { ((b, a), c.flipped()) }
+            })
+            .collect();
+        moved.sort_unstable_by_key(|m| m.0);
+        (self.pairs, self.pair_contacts) = moved.into_iter().unzip();
+        self.pair_shift.clear();
+        self.wall_clear.clear();
     }
 
     /// Number of particles.
@@ -787,6 +911,7 @@ impl World {
                 p.y = p.y.rem_euclid(l);
             }
         }
+        self.sort_spatially();
         let mut new_pairs = Vec::with_capacity(self.pairs.len().max(4 * n));
         build_pairs_periodic(&self.pos, &self.radius, self.skin, period, &mut new_pairs);
         self.pair_shift.clear();
@@ -804,7 +929,8 @@ impl World {
                 // skin), but close its event if it does.
                 if self.pair_contacts[k].active {
                     let (i, j) = self.pairs[k];
-                    self.events.push(self.pair_contacts[k].event(CollisionKind::BallBall, i, j, self.time));
+                    let e = self.pair_contacts[k].event(CollisionKind::BallBall, i, j, self.time);
+                    self.events.push(e.with_ids(&self.id));
                 }
                 k += 1;
             }
@@ -1294,7 +1420,7 @@ impl World {
         let mut breakage = self.breakage.take();
         for (out, sums) in self.block_out[..pair_blocks].iter().zip(&self.block_sums) {
             if sums.events > 0 {
-                self.events.extend_from_slice(&out.events);
+                self.events.extend(out.events.iter().map(|e| e.with_ids(&self.id)));
             }
             e_n += sums.totals.e_n;
             e_t += sums.totals.e_t;
@@ -1336,7 +1462,7 @@ impl World {
                 }
             }
             if sums.events > 0 {
-                self.events.extend_from_slice(&out.events);
+                self.events.extend(out.events.iter().map(|e| e.with_ids(&self.id)));
             }
             if let Some(h) = &mut self.shell_histogram
                 && sums.angles > 0
@@ -2140,6 +2266,87 @@ fn wall_block(
 mod tests {
     use super::*;
     use crate::mill::MillSpec;
+
+    /// A mill renumbers its balls in a spatial order at neighbour builds: the trajectory (by id)
+    /// and the energies are those of the same mill in its first order, to rounding; the events
+    /// name the balls by id; the order is spatial (contiguous ranges are slabs).
+    #[test]
+    fn sorting_the_particles_keeps_the_trajectory_and_the_ids() {
+        let spec =
+            MillSpec { diameter_m: 0.15, length_m: 0.1, filling: 0.2, ball_diameter_m: 0.02, ..MillSpec::default() };
+        let mut start = spec.build().unwrap();
+        assert!(start.sort_particles);
+        start.sort_particles = false;
+        start.run((0.1 / start.dt) as u64).unwrap();
+        if let Some(d) = &mut start.drum {
+            d.omega = spec.omega();
+        }
+        start.run(1000).unwrap();
+        // Shuffle the order, as a charge that has mixed for a while.
+        let n = start.len();
+        let mut order: Vec<usize> = (0..n).rev().collect();
+        order.rotate_left(n / 3);
+        start.renumber(&order);
+        start.take_events();
+        let mut runs = Vec::new();
+        for sort in [false, true] {
+            let mut w = start.clone();
+            w.sort_particles = sort;
+            w.run(1500).unwrap();
+            runs.push(w);
+        }
+        let (plain, sorted) = (&runs[0], &runs[1]);
+        assert!(sorted.rebuilds > start.rebuilds, "a neighbour build happened");
+        let moved = (0..n).filter(|&i| sorted.id(i) != plain.id(i)).count();
+        assert!(moved > n / 2, "renumbered: {moved} of {n}");
+        let by_id = |w: &World| {
+            let mut p = vec![DVec3::ZERO; n];
+            for i in 0..n {
+                p[w.id(i) as usize] = w.pos[i];
+            }
+            p
+        };
+        let (a, b) = (by_id(plain), by_id(sorted));
+        let worst = a.iter().zip(&b).map(|(x, y)| x.distance(*y)).fold(0.0, f64::max);
+        assert!(worst < 1e-9, "positions by id differ by {worst} m");
+        let (ta, tb) = (plain.totals, sorted.totals);
+        assert!(((ta.e_normal - tb.e_normal) / ta.e_normal).abs() < 1e-9);
+        // The same collisions, by id.
+        let key = |w: &mut World| {
+            let dt = w.dt;
+            let step = |t: f64| (t / dt).round() as u64;
+            let mut e: Vec<(u32, u32, u64)> = w
+                .take_events()
+                .iter()
+                .map(|e| match e.kind {
+                    // The order of a pair follows the balls' order.
+                    CollisionKind::BallBall => (e.i.min(e.j), e.i.max(e.j), step(e.t_start_s)),
+                    CollisionKind::BallWall => (e.i, e.j, step(e.t_start_s)),
+                })
+                .collect();
+            e.sort_unstable();
+            e
+        };
+        let (ea, eb) = (key(&mut runs[0].clone()), key(&mut runs[1].clone()));
+        assert!(ea.len() > 20);
+        assert_eq!(ea, eb);
+        // Spatial: along the sort's first axis, the first half of the balls lies below the second.
+        let sorted = &runs[1];
+        let axis = |p: DVec3| [p.x, p.y, p.z];
+        let spread: Vec<f64> = (0..3)
+            .map(|a| {
+                let v: Vec<f64> = sorted.pos.iter().map(|p| axis(*p)[a]).collect();
+                v.iter().fold(f64::NEG_INFINITY, |m, &x| m.max(x)) - v.iter().fold(f64::INFINITY, |m, &x| m.min(x))
+            })
+            .collect();
+        let a = (0..3).max_by(|&x, &y| spread[x].total_cmp(&spread[y])).unwrap();
+        let half = n / 2;
+        let below = sorted.pos[..half].iter().map(|p| axis(*p)[a]).fold(f64::NEG_INFINITY, f64::max);
+        let above = sorted.pos[half..].iter().map(|p| axis(*p)[a]).fold(f64::INFINITY, f64::min);
+        assert!(below < above + 2.0 * 0.02 + 0.002, "slabs along axis {a}: {below} vs {above}");
+        let order = sorted.indices_by_id();
+        assert!(order.iter().enumerate().all(|(k, &i)| sorted.id(i) == k as u32));
+    }
 
     /// The touching pairs evaluated 4 at a time (with AVX2 gathers, where the processor has
     /// them), 2 at a time and one at a time give the same trajectory, energies and collisions,

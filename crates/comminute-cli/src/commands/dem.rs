@@ -468,9 +468,14 @@ pub fn execute_mill(
                 Some(cp) => cp.snapshots.map_or_else(|| existing_snapshots(&dir), |n| n as usize),
             };
             let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
-                let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| [p.x, p.y, p.z]).collect();
-                let vel: Vec<[f64; 3]> = w.vel.iter().map(|v| [v.x, v.y, v.z]).collect();
-                let text = comminute_io::vtk::particles_vtu(&pos, &w.radius, &vel, &w.material);
+                // In the order the balls were added (the run renumbers them in a spatial order), so
+                // that point k is the same ball in every snapshot.
+                let order = w.indices_by_id();
+                let pos: Vec<[f64; 3]> = order.iter().map(|&i| w.pos[i].to_array()).collect();
+                let vel: Vec<[f64; 3]> = order.iter().map(|&i| w.vel[i].to_array()).collect();
+                let radius: Vec<f64> = order.iter().map(|&i| w.radius[i]).collect();
+                let material: Vec<u32> = order.iter().map(|&i| w.material[i]).collect();
+                let text = comminute_io::vtk::particles_vtu(&pos, &radius, &vel, &material);
                 let write = |name: String, text: &str| {
                     comminute_io::vtk::write_vtu(&dir.join(name), text)
                         .map_err(|e| comminute_dem::DemError::Observer(e.to_string()))
