@@ -14,7 +14,8 @@ pub enum DemError {
     Unstable {
         /// Simulated time (s).
         time_s: f64,
-        /// Particle index.
+        /// The particle's id ([`crate::world::World::id`]: its index unless the world renumbers
+        /// its particles).
         particle: usize,
         /// What happened and what to do.
         message: String,

@@ -1653,7 +1653,7 @@ impl World {
         if worst.0 > limit {
             return Err(DemError::Unstable {
                 time_s: self.time,
-                particle: worst.1 as usize,
+                particle: self.id(worst.1 as usize) as usize,
                 message: format!(
                     "a contact overlaps {:.1} % of the radius (limit {:.1} %): the time step ({} s) is too long for \
                      these impacts, or particles were placed overlapping; reduce the time step (a fraction 0.1 to 0.2 \
@@ -1673,7 +1673,7 @@ impl World {
             if !(self.pos[i].is_finite() && self.vel[i].is_finite() && self.omega[i].is_finite()) {
                 return Err(DemError::Unstable {
                     time_s: self.time,
-                    particle: i,
+                    particle: self.id(i) as usize,
                     message: format!("non-finite state; reduce the time step (dt = {} s)", self.dt),
                 });
             }
