@@ -321,6 +321,29 @@ impl BreakageState {
         self.loaded.swap_remove(i);
     }
 
+    /// Puts the state of particle `order[k]` at `k`, and renames the excluded pairs (`new_of`:
+    /// the new index of each old one), as [`World::sort_particles`] renumbers the particles.
+    pub fn renumber(&mut self, order: &[usize], new_of: &[u32]) {
+        fn take<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
+            if v.len() == order.len() {
+                *v = order.iter().map(|&o| v[o].clone()).collect();
+            }
+        }
+        debug_assert!(self.pending.is_empty());
+        take(&mut self.strength, order);
+        take(&mut self.id, order);
+        take(&mut self.episode_j, order);
+        take(&mut self.loaded, order);
+        self.excluded = self
+            .excluded
+            .iter()
+            .map(|&(p, q)| {
+                let (p, q) = (new_of[p as usize], new_of[q as usize]);
+                (p.min(q), p.max(q))
+            })
+            .collect();
+    }
+
     /// Adds the energy `e` (J) received by particle `i` in this step.
     #[inline]
     pub fn receive(&mut self, i: usize, e: f64) {
@@ -465,8 +488,6 @@ impl World {
             )));
         }
         self.breakage = Some(Box::new(BreakageState::new(spec)));
-        // Breakage records and its excluded pairs name particles by index: keep the order.
-        self.sort_particles = false;
         self.sync_breakage()
     }
 
@@ -712,7 +733,8 @@ impl World {
             .filter(|((a, c), _)| *a != iu && *c != iu)
             .map(|(&(a, c), &ct)| {
                 let (a, c) = (rename(a), rename(c));
-                ((a.min(c), a.max(c)), ct)
+                // A pair whose order turns is seen from its other particle.
+                if a < c { ((a, c), ct) } else { ((c, a), ct.flipped()) }
             })
             .collect();
         items.sort_by_key(|x| x.0);

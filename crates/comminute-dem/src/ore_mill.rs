@@ -152,7 +152,7 @@ impl OreMillResult {
 pub struct OreMillCheckpoint {
     /// Format tag, [`OreMillCheckpoint::FORMAT`].
     pub format: String,
-    /// Balls (the first particles).
+    /// Balls (the particles of the first ids, [`World::id`]).
     pub n_balls: usize,
     /// Ore particles of the feed.
     pub n_feed_particles: usize,
@@ -416,7 +416,15 @@ fn check_checkpoint(spec: &OreMillSpec, cp: &OreMillCheckpoint) -> Result<()> {
              mill and ore; only the grinding time, the sampling interval and the threads may change)"
         )))
     };
-    if cp.n_balls != n_balls || w.radius[..n_balls.min(w.len())] != fresh.radius[..n_balls] {
+    // The balls are the particles of the first ids (the mill renumbers its particles).
+    let mut balls = vec![f64::NAN; n_balls];
+    for i in 0..w.len() {
+        if let Some(r) = balls.get_mut(w.id(i) as usize) {
+            *r = w.radius[i];
+        }
+    }
+    let same = balls.iter().zip(&fresh.radius[..n_balls]).all(|(a, b)| a.to_bits() == b.to_bits());
+    if cp.n_balls != n_balls || !same {
         return differs("ball charge");
     }
     if cp.n_feed_particles != n_feed || cp.samples.first().map(|s| s.product.particle_mass_kg) != Some(cp.ore_mass_kg) {

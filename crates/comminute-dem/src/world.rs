@@ -68,7 +68,7 @@ impl Contact {
     }
 
     /// The same contact seen from the other particle (the pair's order swapped).
-    fn flipped(&self) -> Self {
+    pub(crate) fn flipped(&self) -> Self {
         let history = ContactHistory { xi: -self.history.xi, rolling_torque: -self.history.rolling_torque };
         Contact { history, tau_i: self.tau_j, tau_j: self.tau_i, ..*self }
     }
@@ -600,8 +600,8 @@ pub struct World {
     /// mills turn it on, [`crate::mill::MillSpec::build`]): a thread's range of particles is then a
     /// region of the charge, and few pairs join two threads' ranges (as a charge mixes, particles
     /// of one range spread over the whole mill otherwise). It renumbers the particles: their ids
-    /// ([`World::id`]) stay, and collision events name particles by id. Not with breakage
-    /// ([`World::enable_breakage`] turns it off).
+    /// ([`World::id`]) stay, and collision events name particles by id (breakage records by
+    /// their own ids, as before).
     #[serde(default)]
     pub sort_particles: bool,
     /// The id of each particle (its index when it was added), once the particles have been
@@ -730,7 +730,8 @@ impl World {
     fn sort_spatially(&mut self) {
         let n = self.len();
         let r_max = self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
-        if !self.sort_particles || self.breakage.is_some() || n < 2 || r_max.is_nan() || r_max <= 0.0 {
+        let pending = self.breakage.as_ref().is_some_and(|b| !b.pending.is_empty());
+        if !self.sort_particles || pending || n < 2 || r_max.is_nan() || r_max <= 0.0 {
             return;
         }
         let (lo, hi) =
@@ -801,6 +802,9 @@ impl World {
             .collect();
         moved.sort_unstable_by_key(|m| m.0);
         (self.pairs, self.pair_contacts) = moved.into_iter().unzip();
+        if let Some(b) = &mut self.breakage {
+            b.renumber(order, &new_of);
+        }
         self.pair_shift.clear();
         self.wall_clear.clear();
     }

@@ -303,6 +303,39 @@ pub fn small_ore_mill(grind_s: f64) -> OreMillSpec {
     }
 }
 
+/// An ore mill renumbers its particles in a spatial order as it grinds (the breakage state goes
+/// with them), the same on 1 and 2 threads: the same breakage records, products and state.
+#[test]
+fn an_ore_grind_in_a_spatial_order_does_not_depend_on_the_number_of_threads() {
+    let mut spec = small_ore_mill(0.04);
+    spec.charge.ore.criterion = BreakageCriterion::SpecificEnergy { threshold_j_kg: 0.3 };
+    spec.charge.powder_filling = 0.3;
+    let runs: Vec<_> = [1, 2]
+        .iter()
+        .map(|&threads| {
+            let mut s = spec.clone();
+            s.mill.threads = threads;
+            run_ore_mill(&s, &mut |_| {}).unwrap()
+        })
+        .collect();
+    let (a, b) = (&runs[0], &runs[1]);
+    assert!(a.world.sort_particles);
+    assert!((0..a.world.len()).any(|i| a.world.id(i) as usize != i), "the particles were renumbered");
+    assert!(a.breakage_events > 0);
+    assert_eq!(a.breakage_events, b.breakage_events);
+    assert_eq!(a.world.pos, b.world.pos);
+    assert_eq!(
+        (0..a.world.len()).map(|i| a.world.id(i)).collect::<Vec<_>>(),
+        (0..b.world.len()).map(|i| b.world.id(i)).collect::<Vec<_>>()
+    );
+    for (x, y) in a.samples.iter().zip(&b.samples) {
+        assert_eq!(x.product.passing, y.product.passing);
+        assert_eq!(x.product.fines_mass_kg.to_bits(), y.product.fines_mass_kg.to_bits());
+    }
+    let m = a.samples.last().unwrap().product.particle_mass_kg + a.samples.last().unwrap().product.fines_mass_kg;
+    assert!((m / a.ore_mass_kg - 1.0).abs() < 1e-12);
+}
+
 #[test]
 fn ore_in_a_ball_mill_breaks_with_exact_mass_and_a_product_that_only_gets_finer() {
     // A low JK-style threshold, so that the first drops into the bed break particles.
