@@ -321,24 +321,25 @@ impl BreakageState {
         self.loaded.swap_remove(i);
     }
 
-    /// Puts the state of particle `order[k]` at `k`, and renames the excluded pairs (`new_of`:
-    /// the new index of each old one), as [`World::sort_particles`] renumbers the particles.
-    pub fn renumber(&mut self, order: &[usize], new_of: &[u32]) {
-        fn take<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
-            if v.len() == order.len() {
-                *v = order.iter().map(|&o| v[o].clone()).collect();
-            }
-        }
+    /// Puts the state of particle `order[k]` at `k`, and renames the excluded pairs, as
+    /// [`World::sort_particles`] renumbers the particles (see [`BreakageState::rename_excluded`]).
+    pub fn renumber(&mut self, order: &[usize], keep: impl Fn((u32, u32)) -> bool, new: impl Fn(u32) -> u32) {
         debug_assert!(self.pending.is_empty());
-        take(&mut self.strength, order);
-        take(&mut self.id, order);
-        take(&mut self.episode_j, order);
-        take(&mut self.loaded, order);
+        reorder(&mut self.strength, order);
+        reorder(&mut self.id, order);
+        reorder(&mut self.episode_j, order);
+        reorder(&mut self.loaded, order);
+        self.rename_excluded(keep, new);
+    }
+
+    /// Renames the particles of the excluded pairs (`new`), dropping the pairs `keep` refuses.
+    pub fn rename_excluded(&mut self, keep: impl Fn((u32, u32)) -> bool, new: impl Fn(u32) -> u32) {
         self.excluded = self
             .excluded
             .iter()
+            .filter(|p| keep(**p))
             .map(|&(p, q)| {
-                let (p, q) = (new_of[p as usize], new_of[q as usize]);
+                let (p, q) = (new(p), new(q));
                 (p.min(q), p.max(q))
             })
             .collect();
@@ -473,7 +474,7 @@ pub struct OreProduct {
 
 use crate::events::CollisionKind;
 use crate::walls::WallContacts;
-use crate::world::{Contact, FREE, WallSlot, World};
+use crate::world::{Contact, FREE, WallSlot, World, reorder};
 
 impl World {
     /// Lets the particles of the ore materials of `spec` break (see the module documentation).
@@ -726,28 +727,9 @@ impl World {
         let last = (self.len() - 1) as u32;
         let iu = i as u32;
         let rename = |p: u32| if p == last { iu } else { p };
-        let mut items: Vec<((u32, u32), Contact)> = self
-            .pairs
-            .iter()
-            .zip(&self.pair_contacts)
-            .filter(|((a, c), _)| *a != iu && *c != iu)
-            .map(|(&(a, c), &ct)| {
-                let (a, c) = (rename(a), rename(c));
-                // A pair whose order turns is seen from its other particle.
-                if a < c { ((a, c), ct) } else { ((c, a), ct.flipped()) }
-            })
-            .collect();
-        items.sort_by_key(|x| x.0);
-        (self.pairs, self.pair_contacts) = items.into_iter().unzip();
-        b.excluded = b
-            .excluded
-            .iter()
-            .filter(|(p, q)| *p != iu && *q != iu)
-            .map(|&(p, q)| {
-                let (p, q) = (rename(p), rename(q));
-                (p.min(q), p.max(q))
-            })
-            .collect();
+        let other = |(p, q): (u32, u32)| p != iu && q != iu;
+        self.rename_pairs(other, rename);
+        b.rename_excluded(other, rename);
         self.pos.swap_remove(i);
         self.vel.swap_remove(i);
         self.omega.swap_remove(i);

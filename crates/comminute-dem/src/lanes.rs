@@ -205,14 +205,40 @@ pub(crate) struct Lanes<const L: usize> {
     pub(crate) v_pred: V<L>,
     pub(crate) xi: V<L>,
     pub(crate) rolling_torque: V<L>,
+    pub(crate) params: LaneParams<L>,
+}
+
+/// The values of the lanes' [`PairParams`] that the law uses.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LaneParams<const L: usize> {
     pub(crate) e_star: F<L>,
     pub(crate) g_star: F<L>,
     pub(crate) beta: F<L>,
     pub(crate) mu_s: F<L>,
     pub(crate) mu_r: F<L>,
-    /// The linear model's stiffnesses K_n, K_t (N/m; unused by Hertz-Mindlin).
+    /// The linear model's stiffnesses K_n, K_t (N/m; zero for Hertz-Mindlin).
     pub(crate) kn: F<L>,
     pub(crate) kt: F<L>,
+}
+
+impl<const L: usize> LaneParams<L> {
+    /// The values of `p[l]` in lane `l`.
+    #[inline(always)]
+    pub(crate) fn of(p: [&PairParams; L]) -> Self {
+        let linear = |p: &PairParams| match p.normal {
+            NormalModel::LinearSpringDashpot { kn_n_per_m, kt_n_per_m } => (kn_n_per_m, kt_n_per_m),
+            NormalModel::HertzMindlin => (0.0, 0.0),
+        };
+        LaneParams {
+            e_star: F(p.map(|p| p.e_star)),
+            g_star: F(p.map(|p| p.g_star)),
+            beta: F(p.map(|p| p.beta)),
+            mu_s: F(p.map(|p| p.mu_s)),
+            mu_r: F(p.map(|p| p.mu_r)),
+            kn: F(p.map(|p| linear(p).0)),
+            kt: F(p.map(|p| linear(p).1)),
+        }
+    }
 }
 
 /// What the lanes of one call share: the kind of law of their [`PairParams`].
@@ -242,8 +268,10 @@ impl LaneKind {
     }
 }
 
-impl<const L: usize> Default for Lanes<L> {
-    fn default() -> Self {
+#[cfg(test)]
+impl<const L: usize> Lanes<L> {
+    /// Lanes of zero contacts with the parameters `p`.
+    fn with_params(p: &PairParams) -> Self {
         let z = F([0.0; L]);
         Lanes {
             overlap: z,
@@ -258,22 +286,15 @@ impl<const L: usize> Default for Lanes<L> {
             v_pred: V::ZERO,
             xi: V::ZERO,
             rolling_torque: V::ZERO,
-            e_star: z,
-            g_star: z,
-            beta: z,
-            mu_s: z,
-            mu_r: z,
-            kn: z,
-            kt: z,
+            params: LaneParams::of([p; L]),
         }
     }
 }
 
 impl<const L: usize> Lanes<L> {
-    /// Puts one contact in lane `l` (only its parameters' values: the caller makes sure that
-    /// the lanes share their [`LaneKind`]).
+    /// Puts one contact in lane `l` (its geometry and history; the parameters are the lanes').
     #[cfg(test)]
-    pub(crate) fn set(&mut self, l: usize, g: &ContactGeometry, p: &PairParams, h: &ContactHistory, v_pred: DVec3) {
+    pub(crate) fn set(&mut self, l: usize, g: &ContactGeometry, h: &ContactHistory, v_pred: DVec3) {
         self.overlap.0[l] = g.overlap;
         self.normal.set(l, g.normal);
         self.r_eff.0[l] = g.r_eff;
@@ -284,29 +305,8 @@ impl<const L: usize> Lanes<L> {
         self.omega_i.set(l, g.omega_i);
         self.omega_j.set(l, g.omega_j);
         self.v_pred.set(l, v_pred);
-        self.set_history(l, h);
-        self.set_params(l, p);
-    }
-
-    /// The history of lane `l`.
-    #[cfg(test)]
-    pub(crate) fn set_history(&mut self, l: usize, h: &ContactHistory) {
         self.xi.set(l, h.xi);
         self.rolling_torque.set(l, h.rolling_torque);
-    }
-
-    /// The parameter values of lane `l`.
-    #[cfg(test)]
-    pub(crate) fn set_params(&mut self, l: usize, p: &PairParams) {
-        self.e_star.0[l] = p.e_star;
-        self.g_star.0[l] = p.g_star;
-        self.beta.0[l] = p.beta;
-        self.mu_s.0[l] = p.mu_s;
-        self.mu_r.0[l] = p.mu_r;
-        if let NormalModel::LinearSpringDashpot { kn_n_per_m, kt_n_per_m } = p.normal {
-            self.kn.0[l] = kn_n_per_m;
-            self.kt.0[l] = kt_n_per_m;
-        }
     }
 }
 
@@ -374,18 +374,18 @@ pub(crate) fn contact_forces<const L: usize>(c: &Lanes<L>, kind: LaneKind, dt: f
     let vp_t = c.v_pred - vp_sep.times(n);
 
     let (fn_el, k_t, gamma_n, gamma_t) = if linear {
-        let cd = F::splat(-2.0) * c.beta * m.sqrt();
-        (c.kn * delta, c.kt, cd * c.kn.sqrt(), cd * c.kt.sqrt())
+        let cd = F::splat(-2.0) * c.params.beta * m.sqrt();
+        (c.params.kn * delta, c.params.kt, cd * c.params.kn.sqrt(), cd * c.params.kt.sqrt())
     } else {
         let sqrt_rd = (c.r_eff * delta).sqrt();
-        let s_n = F::splat(2.0) * c.e_star * sqrt_rd;
-        let k_t = F::splat(8.0) * c.g_star * sqrt_rd;
-        let cd = -F::splat(crate::contact::TWO_SQRT_5_6) * c.beta * (sqrt_rd * m).sqrt();
+        let s_n = F::splat(2.0) * c.params.e_star * sqrt_rd;
+        let k_t = F::splat(8.0) * c.params.g_star * sqrt_rd;
+        let cd = -F::splat(crate::contact::TWO_SQRT_5_6) * c.params.beta * (sqrt_rd * m).sqrt();
         (
             F::splat(2.0 / 3.0) * s_n * delta,
             k_t,
-            cd * (F::splat(2.0) * c.e_star).sqrt(),
-            cd * (F::splat(8.0) * c.g_star).sqrt(),
+            cd * (F::splat(2.0) * c.params.e_star).sqrt(),
+            cd * (F::splat(8.0) * c.params.g_star).sqrt(),
         )
     };
 
@@ -408,7 +408,7 @@ pub(crate) fn contact_forces<const L: usize>(c: &Lanes<L>, kind: LaneKind, dt: f
     let xi = xi_n.ne(zero).pick_v(rescaled, xi0) + v_t.scaled(dt);
 
     let f_t0 = (-k_t).times(xi) - gamma_t.times(v_t);
-    let cap = c.mu_s * f_n.abs();
+    let cap = c.params.mu_s * f_n.abs();
     let ft2 = f_t0.length_squared();
     let sliding = ft2.gt(cap * cap);
     let f_t_slide = f_t0.scaled(cap / ft2.sqrt());
@@ -429,7 +429,7 @@ pub(crate) fn contact_forces<const L: usize>(c: &Lanes<L>, kind: LaneKind, dt: f
         RollingModel::Edem => {
             let own = |w: V<L>, r: F<L>| {
                 let w2 = w.length_squared();
-                w2.gt(eps2).pick_v(w.scaled(-c.mu_r * f_n.abs() * r / w2.sqrt()), V::ZERO)
+                w2.gt(eps2).pick_v(w.scaled(-c.params.mu_r * f_n.abs() * r / w2.sqrt()), V::ZERO)
             };
             let tau_i = own(c.omega_i, c.radius_i);
             let tau_j = finite_j.pick_v(own(c.omega_j, c.radius_j), V::ZERO);
@@ -439,7 +439,7 @@ pub(crate) fn contact_forces<const L: usize>(c: &Lanes<L>, kind: LaneKind, dt: f
             let w = c.omega_i - c.omega_j;
             let w = w - w.dot(n).times(n);
             let w2 = w.length_squared();
-            let tau_i = w2.gt(eps2).pick_v(w.scaled(-c.mu_r * fn_el * c.r_eff / w2.sqrt()), V::ZERO);
+            let tau_i = w2.gt(eps2).pick_v(w.scaled(-c.params.mu_r * fn_el * c.r_eff / w2.sqrt()), V::ZERO);
             (tau_i, -tau_i, -tau_i.dot(c.omega_i - c.omega_j))
         }
         RollingModel::Epsd2 => {
@@ -447,7 +447,7 @@ pub(crate) fn contact_forces<const L: usize>(c: &Lanes<L>, kind: LaneKind, dt: f
             let w_t = w - w.dot(n).times(n);
             let k_r = k_t * c.r_eff * c.r_eff;
             let mm = c.rolling_torque + w_t.scaled(k_r * dt);
-            let cap = c.mu_r * f_n.abs() * c.r_eff;
+            let cap = c.params.mu_r * f_n.abs() * c.r_eff;
             let mag2 = mm.length_squared();
             let mm = mag2.gt(cap * cap).pick_v(mm.scaled(cap / mag2.sqrt()), mm);
             rolling_torque = mm;
@@ -589,9 +589,9 @@ mod tests {
 
     fn check<const L: usize>(cases: &[(ContactGeometry, DVec3, ContactHistory)], p: &PairParams) {
         for chunk in cases.chunks(L) {
-            let mut lanes = Lanes::<L>::default();
+            let mut lanes = Lanes::<L>::with_params(p);
             for (l, (g, vp, h)) in chunk.iter().enumerate() {
-                lanes.set(l, g, p, h, *vp);
+                lanes.set(l, g, h, *vp);
             }
             let out = contact_forces(&lanes, LaneKind::of(p), 7.5e-6);
             for (l, (g, vp, h)) in chunk.iter().enumerate() {

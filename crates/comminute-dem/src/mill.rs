@@ -679,17 +679,9 @@ impl MillSpec {
             )))
         };
         // The balls by id (a run renumbers them in a spatial order).
-        let by_id = |v: &[f64]| {
-            let mut out = vec![f64::NAN; v.len()];
-            for (i, &x) in v.iter().enumerate() {
-                if let Some(o) = out.get_mut(w.id(i) as usize) {
-                    *o = x;
-                }
-            }
-            out
-        };
-        let same = |a: Vec<f64>, b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
-        if w.len() != fresh.len() || !same(by_id(&w.radius), &fresh.radius) || !same(by_id(&w.mass), &fresh.mass) {
+        let order = w.indices_by_id();
+        let by_id = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        if w.len() != fresh.len() || by_id(&w.radius) != fresh.radius || by_id(&w.mass) != fresh.mass {
             return differs("ball charge");
         }
         match (&w.drum, &fresh.drum) {

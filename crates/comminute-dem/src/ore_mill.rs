@@ -417,14 +417,8 @@ fn check_checkpoint(spec: &OreMillSpec, cp: &OreMillCheckpoint) -> Result<()> {
         )))
     };
     // The balls are the particles of the first ids (the mill renumbers its particles).
-    let mut balls = vec![f64::NAN; n_balls];
-    for i in 0..w.len() {
-        if let Some(r) = balls.get_mut(w.id(i) as usize) {
-            *r = w.radius[i];
-        }
-    }
-    let same = balls.iter().zip(&fresh.radius[..n_balls]).all(|(a, b)| a.to_bits() == b.to_bits());
-    if cp.n_balls != n_balls || !same {
+    let balls: Vec<f64> = w.indices_by_id().iter().take(n_balls).map(|&i| w.radius[i]).collect();
+    if cp.n_balls != n_balls || balls[..] != fresh.radius[..n_balls] {
         return differs("ball charge");
     }
     if cp.n_feed_particles != n_feed || cp.samples.first().map(|s| s.product.particle_mass_kg) != Some(cp.ore_mass_kg) {

@@ -11,12 +11,10 @@
 
 use glam::DVec3;
 
-use crate::contact::{
-    ContactForces, ContactGeometry, ContactHistory, NormalModel, PairParams, RollingModel, contact_force_pred,
-};
+use crate::contact::{ContactForces, ContactGeometry, ContactHistory, PairParams, RollingModel, contact_force_pred};
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
-use crate::lanes::{F, LaneKind, Lanes, V, Width, contact_forces};
+use crate::lanes::{F, LaneKind, LaneParams, Lanes, V, Width, contact_forces};
 use crate::mesh::{MESH_WALL_ID_BASE, MeshMotion, MeshWall, add_mesh_contacts, is_rotating_mesh_id};
 use crate::neighbor::{Pair, build_pairs_periodic, periodic_shift};
 use crate::spectrum::angle_from_bottom;
@@ -338,6 +336,14 @@ struct StepScratch {
     /// The next step's positions, half-step velocities and spins, and predicted end-of-step
     /// velocities and spins, when the force evaluation has done its first half kick and drift.
     next: [Vec<DVec3>; 5],
+}
+
+/// `v` in the order `order` (its item `order[k]` at `k`), when it holds an item per particle
+/// (derived arrays that are empty or stale are left to be rebuilt).
+pub(crate) fn reorder<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
+    if v.len() == order.len() {
+        *v = order.iter().map(|&o| v[o].clone()).collect();
+    }
 }
 
 /// `v` cut into the pieces of `ranges` (consecutive, from 0).
@@ -761,52 +767,56 @@ impl World {
 
     /// Puts particle `order[k]` at index `k`, with its state, contacts and id.
     fn renumber(&mut self, order: &[usize]) {
-        fn take<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            if v.len() == order.len() {
-                *v = order.iter().map(|&o| v[o]).collect();
-            }
-        }
         debug_assert!(self.next_drifted.is_none());
         let n = order.len();
         if self.id.len() != n {
             self.id = (0..n as u32).collect();
         }
-        take(&mut self.pos, order);
-        take(&mut self.vel, order);
-        take(&mut self.omega, order);
-        take(&mut self.radius, order);
-        take(&mut self.mass, order);
-        take(&mut self.inertia, order);
-        take(&mut self.material, order);
-        take(&mut self.force, order);
-        take(&mut self.torque, order);
-        take(&mut self.vel_pred, order);
-        take(&mut self.omega_pred, order);
-        take(&mut self.wall_slots, order);
-        take(&mut self.wall_busy, order);
-        take(&mut self.kick, order);
-        take(&mut self.ref_pos, order);
-        take(&mut self.id, order);
+        reorder(&mut self.pos, order);
+        reorder(&mut self.vel, order);
+        reorder(&mut self.omega, order);
+        reorder(&mut self.radius, order);
+        reorder(&mut self.mass, order);
+        reorder(&mut self.inertia, order);
+        reorder(&mut self.material, order);
+        reorder(&mut self.force, order);
+        reorder(&mut self.torque, order);
+        reorder(&mut self.vel_pred, order);
+        reorder(&mut self.omega_pred, order);
+        reorder(&mut self.wall_slots, order);
+        reorder(&mut self.wall_busy, order);
+        reorder(&mut self.kick, order);
+        reorder(&mut self.ref_pos, order);
+        reorder(&mut self.id, order);
         let mut new_of = vec![0u32; n];
         for (k, &o) in order.iter().enumerate() {
             new_of[o] = k as u32;
         }
+        let new = |i: u32| new_of[i as usize];
+        self.rename_pairs(|_| true, new);
+        if let Some(b) = &mut self.breakage {
+            b.renumber(order, |_| true, new);
+        }
+        self.pair_shift.clear();
+        self.wall_clear.clear();
+    }
+
+    /// Renames the particles of the listed pairs (`new`), dropping the pairs `keep` refuses,
+    /// and puts the pairs and their contacts back in pair order. A pair whose order turns is seen
+    /// from its other particle ([`Contact::flipped`]).
+    pub(crate) fn rename_pairs(&mut self, keep: impl Fn(Pair) -> bool, new: impl Fn(u32) -> u32) {
         let mut moved: Vec<(Pair, Contact)> = self
             .pairs
             .iter()
             .zip(&self.pair_contacts)
+            .filter(|(p, _)| keep(**p))
             .map(|(&(i, j), c)| {
-                let (a, b) = (new_of[i as usize], new_of[j as usize]);
+                let (a, b) = (new(i), new(j));
                 if a < b { ((a, b), *c) } else { ((b, a), c.flipped()) }
             })
             .collect();
         moved.sort_unstable_by_key(|m| m.0);
         (self.pairs, self.pair_contacts) = moved.into_iter().unzip();
-        if let Some(b) = &mut self.breakage {
-            b.renumber(order, &new_of);
-        }
-        self.pair_shift.clear();
-        self.wall_clear.clear();
     }
 
     /// Number of particles.
@@ -1962,7 +1972,6 @@ fn touching_pairs<const L: usize>(
     let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
     for chunk in touching.chunks(L) {
         // Gather: lanes past the chunk's end repeat its last pair (their results are dropped).
-        let z = F::<L>::splat(0.0);
         let lane = |l: usize| chunk[l.min(chunk.len() - 1)];
         let ij: [(usize, usize); L] = std::array::from_fn(|l| {
             let (i, j) = pairs[lane(l).0 as usize];
@@ -1982,14 +1991,9 @@ fn touching_pairs<const L: usize>(
         let (w_i, w_j) = (gather3(omega, &idx_i), gather3(omega, &idx_j));
         let (vp_i, vp_j) = (gather3(vel_pred, &idx_i), gather3(vel_pred, &idx_j));
         let (wp_i, wp_j) = (gather3(omega_pred, &idx_i), gather3(omega_pred, &idx_j));
-        let (mut e_star, mut g_star, mut beta, mut mu_s, mut mu_r, mut kn, mut kt) = (z, z, z, z, z, z, z);
-        for (l, &(iu, ju)) in ij.iter().enumerate() {
-            let p = pair_params(ctx.materials, ctx.ball_ball, ctx.material[iu], ctx.material[ju]);
-            (e_star.0[l], g_star.0[l], beta.0[l], mu_s.0[l], mu_r.0[l]) = (p.e_star, p.g_star, p.beta, p.mu_s, p.mu_r);
-            if let NormalModel::LinearSpringDashpot { kn_n_per_m, kt_n_per_m } = p.normal {
-                (kn.0[l], kt.0[l]) = (kn_n_per_m, kt_n_per_m);
-            }
-        }
+        let params = LaneParams::of(
+            ij.map(|(iu, ju)| pair_params(ctx.materials, ctx.ball_ball, ctx.material[iu], ctx.material[ju])),
+        );
         // The geometry, as ContactGeometry describes it.
         let dist = dist2.sqrt();
         let nrm = (F::splat(1.0) / dist).times(d);
@@ -2029,13 +2033,7 @@ fn touching_pairs<const L: usize>(
             v_pred,
             xi,
             rolling_torque,
-            e_star,
-            g_star,
-            beta,
-            mu_s,
-            mu_r,
-            kn,
-            kt,
+            params,
         };
         let kind = kind.unwrap_or_else(|| {
             let (i, j) = pairs[chunk[0].0 as usize];
@@ -2303,13 +2301,7 @@ mod tests {
         assert!(sorted.rebuilds > start.rebuilds, "a neighbour build happened");
         let moved = (0..n).filter(|&i| sorted.id(i) != plain.id(i)).count();
         assert!(moved > n / 2, "renumbered: {moved} of {n}");
-        let by_id = |w: &World| {
-            let mut p = vec![DVec3::ZERO; n];
-            for i in 0..n {
-                p[w.id(i) as usize] = w.pos[i];
-            }
-            p
-        };
+        let by_id = |w: &World| w.indices_by_id().iter().map(|&i| w.pos[i]).collect::<Vec<_>>();
         let (a, b) = (by_id(plain), by_id(sorted));
         let worst = a.iter().zip(&b).map(|(x, y)| x.distance(*y)).fold(0.0, f64::max);
         assert!(worst < 1e-9, "positions by id differ by {worst} m");

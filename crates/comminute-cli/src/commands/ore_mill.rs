@@ -61,9 +61,7 @@ pub fn pbm_prediction(spec: &OreMillSpec, r: &OreMillResult) -> Result<PbmPredic
         ));
     }
     // The balls are the particles of the first ids (the mill renumbers its particles).
-    let r_ball = (0..r.world.len())
-        .filter(|&i| (r.world.id(i) as usize) < r.n_balls)
-        .fold(0.0_f64, |a, i| a.max(r.world.radius[i]));
+    let r_ball = r.world.indices_by_id().iter().take(r.n_balls).fold(0.0_f64, |a, &i| a.max(r.world.radius[i]));
     let b = &mill.ball;
     let g_bb = ContactGeometry::from_bodies(r_ball, r_ball, b.young_pa, b.poisson, b.young_pa, b.poisson)?;
     let g_bw = ContactGeometry::from_bodies(r_ball, f64::INFINITY, b.young_pa, b.poisson, b.young_pa, b.poisson)?;
