@@ -8,7 +8,8 @@
 //! ```
 //!
 //! `prep` builds the standard lab mill (LIGGGHTS rolling, dt 7.5e-6 s; `stl`: on the reference's
-//! triangle drum, read from `../shared/benchmarks/liggghts/meshes/`), settles it for 0.3 s, spins
+//! triangle drum, read from `../shared/benchmarks/liggghts/meshes/`; `d900`: the 0.9 m x 0.3 m
+//! mill of 4,199 balls), settles it for 0.3 s, spins
 //! it for 0.2 s and writes the world (a checkpoint) to `FILE.json`. `run` reads it back, advances
 //! `STEPS` steps and prints the throughput and the normal dissipation (the same for every version
 //! that keeps the trajectory). Instructions per step, with valgrind (the difference of two runs
@@ -28,7 +29,7 @@ const REFERENCE_STL: &str =
     concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/benchmarks/liggghts/meshes/mill_D300_L300_8sq10.stl");
 
 fn usage() -> ! {
-    eprintln!("usage: step_cost prep [analytic|stl] FILE.json | step_cost run FILE.json STEPS [THREADS]");
+    eprintln!("usage: step_cost prep [analytic|stl|d900] FILE.json | step_cost run FILE.json STEPS [THREADS]");
     std::process::exit(2)
 }
 
@@ -39,6 +40,7 @@ fn main() {
             let mut spec = MillSpec { rolling: RollingModel::Liggghts, dt_s: Some(7.5e-6), ..MillSpec::default() };
             match args[1].as_str() {
                 "analytic" => {}
+                "d900" => spec.diameter_m = 0.9,
                 "stl" => {
                     let bytes = std::fs::read(REFERENCE_STL).unwrap_or_else(|e| panic!("{REFERENCE_STL}: {e}"));
                     spec.drum_mesh = Some(TriMesh::from_stl_bytes(&bytes, 1.0).expect("the reference STL parses"));

@@ -662,6 +662,7 @@ impl World {
             }
             self.wall_slots[i][s] = WallSlot::default();
         }
+        self.invalidate_contact_flags();
         let (prog, t10, alpha) = b.progeny(i, mat, 2.0 * r0, rho, e_k)?;
         let masses = prog.masses_kg(rho);
         let fines = m0 - masses.iter().sum::<f64>();

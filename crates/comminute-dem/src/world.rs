@@ -65,6 +65,11 @@ impl Contact {
         self.max_overlap = self.max_overlap.max(overlap);
     }
 
+    /// The contact's [`PAIR_ACTIVE`] and [`PAIR_EXCLUDED`] bits (`World::pair_flags`).
+    fn flags(&self) -> u8 {
+        (u8::from(self.active) * PAIR_ACTIVE) | (u8::from(self.excluded) * PAIR_EXCLUDED)
+    }
+
     /// The same contact seen from the other particle (the pair's order swapped).
     pub(crate) fn flipped(&self) -> Self {
         let history = ContactHistory { xi: -self.history.xi, rolling_torque: -self.history.rolling_torque };
@@ -94,6 +99,11 @@ pub(crate) struct WallSlot {
 }
 
 pub(crate) const FREE: u32 = u32::MAX;
+
+/// `World::pair_flags`: the pair's contact is active.
+const PAIR_ACTIVE: u8 = 1;
+/// `World::pair_flags`: the pair is excluded (see [`Contact::excluded`]).
+const PAIR_EXCLUDED: u8 = 2;
 
 /// A ball-ball pair of a force evaluation with something for the sequential sum: it touches
 /// (forces), its exclusion was released, or it is an excluded pair still flagged active (its
@@ -253,6 +263,7 @@ enum Job<'a> {
     Pairs {
         k0: usize,
         contacts: &'a mut [Contact],
+        flags: &'a mut [u8],
         out: &'a mut BlockOut,
         sums: &'a mut BlockSums,
     },
@@ -561,8 +572,15 @@ pub struct World {
     /// Pair blocks in `block_out`.
     #[serde(skip)]
     pair_blocks: usize,
+    /// [`Contact::active`] and [`Contact::excluded`] of each listed pair ([`PAIR_ACTIVE`],
+    /// [`PAIR_EXCLUDED`]), derived from `pair_contacts`: the pair screening reads these bytes
+    /// and not the contacts (176 bytes each) of the pairs apart, most of the list, so that
+    /// the step's data stay in a core's cache. Kept by the force loop; every other change of
+    /// `pair_contacts` empties it, and the next force evaluation rebuilds it.
+    #[serde(skip)]
+    pair_flags: Vec<u8>,
     /// Occupied wall slots of each particle (bit `s` for slot `s`), derived from `wall_slots`
-    /// (rebuilt with the neighbour list, and whenever its length is off).
+    /// (rebuilt whenever its length is off; every other change of `wall_slots` empties it).
     #[serde(skip)]
     wall_busy: Vec<u8>,
     /// Particles that cannot touch a wall until the next neighbour-list build (they were, at
@@ -669,6 +687,7 @@ impl World {
             block_out: Vec::new(),
             block_sums: Vec::new(),
             pair_blocks: 0,
+            pair_flags: Vec::new(),
             wall_busy: Vec::new(),
             wall_clear: Vec::new(),
             mesh_candidates: MeshCandidates::default(),
@@ -817,6 +836,7 @@ impl World {
             .collect();
         moved.sort_unstable_by_key(|m| m.0);
         (self.pairs, self.pair_contacts) = moved.into_iter().unzip();
+        self.pair_flags.clear();
     }
 
     /// Number of particles.
@@ -968,6 +988,7 @@ impl World {
         }
         self.pairs = new_pairs;
         self.pair_contacts = new_contacts;
+        self.pair_flags.clear();
         self.ref_pos = self.pos.clone();
         self.rebuilds += 1;
         self.refresh_wall_caches();
@@ -1181,11 +1202,17 @@ impl World {
     }
 
     /// The occupied-slot masks, from the wall slots.
+    /// Empties the caches derived from the contacts (`pair_flags`, `wall_busy`) after a change
+    /// of `pair_contacts` or `wall_slots` outside the force loop: the next force evaluation
+    /// rebuilds them.
+    pub(crate) fn invalidate_contact_flags(&mut self) {
+        self.pair_flags.clear();
+        self.wall_busy.clear();
+    }
+
     fn rebuild_wall_busy(&mut self) {
         self.wall_busy.clear();
-        self.wall_busy.extend(self.wall_slots.iter().map(|slots| {
-            slots.iter().enumerate().fold(0u8, |m, (k, s)| if s.wall_id != FREE { m | (1 << k) } else { m })
-        }));
+        self.wall_busy.extend(self.wall_slots.iter().map(occupied_slots));
     }
 
     /// The particles of each thread, in contiguous ranges: a thread moves and sums its
@@ -1259,6 +1286,10 @@ impl World {
         if self.wall_busy.len() != n {
             self.rebuild_wall_busy();
         }
+        if self.pair_flags.len() != self.pair_contacts.len() {
+            self.pair_flags.clear();
+            self.pair_flags.extend(self.pair_contacts.iter().map(Contact::flags));
+        }
         if let Some(ds) = &self.drum {
             self.lifters = ds.drum.prepare();
         }
@@ -1301,6 +1332,7 @@ impl World {
             pairs,
             pair_shift,
             pair_contacts,
+            pair_flags,
             ball_ball,
             ball_wall,
             materials,
@@ -1361,9 +1393,11 @@ impl World {
         {
             let mut outs = block_out.iter_mut().zip(block_sums.iter_mut());
             let mut jobs: Vec<Job<'_>> = Vec::with_capacity(blocks);
-            for (b, contacts) in pair_contacts.chunks_mut(PAIR_BLOCK).enumerate() {
+            for (b, (contacts, flags)) in
+                pair_contacts.chunks_mut(PAIR_BLOCK).zip(pair_flags.chunks_mut(PAIR_BLOCK)).enumerate()
+            {
                 let (out, sums) = outs.next().expect("a block output per block");
-                jobs.push(Job::Pairs { k0: b * PAIR_BLOCK, contacts, out, sums });
+                jobs.push(Job::Pairs { k0: b * PAIR_BLOCK, contacts, flags, out, sums });
             }
             for (b, (slots, busy)) in
                 wall_slots.chunks_mut(WALL_BLOCK).zip(wall_busy.chunks_mut(WALL_BLOCK)).enumerate()
@@ -1824,11 +1858,27 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
     s.max_d2 = d2;
 }
 
+/// The occupied slots of a particle (bit `s` for slot `s`).
+fn occupied_slots(slots: &[WallSlot; MAX_WALL_CONTACTS]) -> u8 {
+    slots.iter().enumerate().fold(0u8, |m, (k, s)| if s.wall_id != FREE { m | (1 << k) } else { m })
+}
+
+/// The set bits of `mask`, lowest first.
+fn bits(mut mask: u8) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let s = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            s
+        })
+    })
+}
+
 /// Evaluates one block of a force evaluation into its output.
 fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
     match job {
-        Job::Pairs { k0, contacts, out, sums } => {
-            pair_block(ctx, *k0, contacts, out);
+        Job::Pairs { k0, contacts, flags, out, sums } => {
+            pair_block(ctx, *k0, contacts, flags, out);
             **sums = out.sums();
         }
         Job::Walls { i0, slots, busy, out, sums } => {
@@ -1840,7 +1890,8 @@ fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
 
 /// The ball-ball pairs `k0..k0 + contacts.len()`.
 #[inline(never)]
-fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut BlockOut) {
+fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], flags: &mut [u8], out: &mut BlockOut) {
+    assert_eq!(flags.len(), contacts.len());
     out.pair_hits.clear();
     out.cross.clear();
     out.events.clear();
@@ -1851,7 +1902,8 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
     let shifts = ctx.pair_shift.get(k0..k0 + contacts.len());
     let mut touching = [(0u32, 0.0f64); PAIR_BLOCK];
     let mut n_touching = 0;
-    for (m, (&(i, j), c)) in pairs.iter().zip(contacts.iter_mut()).enumerate() {
+    for (m, (&(i, j), flag)) in pairs.iter().zip(flags.iter_mut()).enumerate() {
+        debug_assert_eq!(*flag, contacts[m].flags(), "the pair flags follow the contacts");
         let (iu, ju) = (i as usize, j as usize);
         let mut d = pos[iu] - pos[ju];
         if let Some(shifts) = shifts {
@@ -1862,7 +1914,9 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
         if dist2 >= reach * reach {
             // Apart: most pairs of the list. Only a contact that ends or an exclusion to release
             // needs anything.
-            if c.active | c.excluded {
+            if *flag != 0 {
+                let c = &mut contacts[m];
+                *flag = 0;
                 if c.active {
                     c.tau_i = DVec3::ZERO;
                     c.tau_j = DVec3::ZERO;
@@ -1876,7 +1930,8 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
             }
             continue;
         }
-        if c.excluded {
+        if *flag & PAIR_EXCLUDED != 0 {
+            let c = &contacts[m];
             if c.active {
                 // Its rolling torques of an earlier step are booked, as before its exclusion.
                 out.pair_hits.push(PairHit {
@@ -1887,6 +1942,8 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], out: &mut
             }
             continue;
         }
+        // It touches: its contact is (or becomes, in touching_pairs) active.
+        *flag = PAIR_ACTIVE;
         touching[n_touching] = (m as u32, dist2);
         n_touching += 1;
     }
@@ -2159,16 +2216,22 @@ fn wall_block(
         let couple = matches!(params.rolling, RollingModel::Liggghts | RollingModel::Epsd2);
         let mut n_angles = 0usize;
         let mut seen = 0u8;
+        // The occupied slots, from the bits (a particle's six slots span 17 cache lines: only
+        // those in use are read).
+        debug_assert_eq!(*busy, occupied_slots(slots), "the busy bits follow the wall slots");
+        let mut occupied = *busy;
         for wc in &wall_found[start as usize..end as usize] {
-            let slot = match slots.iter().position(|s| s.wall_id == wc.wall_id) {
+            let slot = match bits(occupied).find(|&s| slots[s].wall_id == wc.wall_id) {
                 Some(s) => s,
-                None => match slots.iter().position(|s| s.wall_id == FREE) {
-                    Some(s) => {
+                // The first free slot.
+                None => match (!occupied).trailing_zeros() as usize {
+                    s if s < MAX_WALL_CONTACTS => {
                         slots[s].wall_id = wc.wall_id;
                         slots[s].contact = Contact::default();
+                        occupied |= 1 << s;
                         s
                     }
-                    None => continue,
+                    _ => continue,
                 },
             };
             seen |= 1 << slot;
@@ -2241,13 +2304,12 @@ fn wall_block(
             }
         }
         // Slots whose wall is no longer touched: their contacts end (logged) and they are freed.
-        for (s, slot) in slots.iter_mut().enumerate() {
-            if slot.wall_id != FREE && seen & (1 << s) == 0 {
-                if slot.contact.active {
-                    events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
-                }
-                *slot = WallSlot::default();
+        for s in bits(occupied & !seen) {
+            let slot = &mut slots[s];
+            if slot.contact.active {
+                events.push(slot.contact.event(CollisionKind::BallWall, i as u32, slot.wall_id, t));
             }
+            *slot = WallSlot::default();
         }
         if *busy != seen {
             *busy = seen;
