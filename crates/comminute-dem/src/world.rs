@@ -632,6 +632,11 @@ pub struct World {
     /// renumbered; empty while the ids are the indices.
     #[serde(default)]
     pub(crate) id: Vec<u32>,
+    /// The id of the next particle added while `id` is in use: ids are never given twice,
+    /// not even those of removed particles (0: not known, as in a checkpoint of an earlier
+    /// version; then one more than the largest id).
+    #[serde(default)]
+    next_id: u32,
     /// The largest overlap a contact may reach, as a fraction of the smaller radius of the pair
     /// (of the particle's radius at a wall), before a step fails with [`DemError::Unstable`]
     /// (default [`DEFAULT_MAX_OVERLAP_FRACTION`]). Pairs excluded after a breakage are not
@@ -703,6 +708,7 @@ impl World {
             lane_width: Width::Auto,
             sort_particles: false,
             id: Vec::new(),
+            next_id: 0,
             max_overlap_fraction: DEFAULT_MAX_OVERLAP_FRACTION,
         }
     }
@@ -723,8 +729,11 @@ impl World {
         self.omega_pred.push(DVec3::ZERO);
         self.wall_slots.push([WallSlot::default(); MAX_WALL_CONTACTS]);
         if !self.id.is_empty() {
-            let next = self.id.iter().max().map_or(0, |m| m + 1);
-            self.id.push(next);
+            if self.next_id == 0 {
+                self.next_id = self.id.iter().max().map_or(0, |m| m + 1);
+            }
+            self.id.push(self.next_id);
+            self.next_id += 1;
         }
         self.ref_pos.clear();
         self.pos.len() - 1
@@ -790,6 +799,7 @@ impl World {
         let n = order.len();
         if self.id.len() != n {
             self.id = (0..n as u32).collect();
+            self.next_id = n as u32;
         }
         reorder(&mut self.pos, order);
         reorder(&mut self.vel, order);

@@ -429,3 +429,29 @@ fn an_ore_grind_resumes_exactly_from_its_checkpoint() {
     let e = run_ore_mill_from(&other, Some(cp), &mut |_| {}, &mut |_| Ok(())).unwrap_err().to_string();
     assert!(e.contains("sieves"), "{e}");
 }
+
+/// In a world that renumbers its particles (spatial order), a particle that leaves (broken
+/// into fines only) takes its id with it: no particle added later gets it.
+#[test]
+fn ids_of_removed_particles_are_never_given_again() {
+    let mut w = box_world(1);
+    w.sort_particles = true;
+    // The first step builds the neighbour list and gives the ids.
+    w.step().unwrap();
+    let ids = |w: &World| (0..w.len()).map(|i| w.id(i)).collect::<std::collections::BTreeSet<u32>>();
+    let mut alive = ids(&w);
+    assert_eq!(alive.len(), w.len(), "the ids are unique");
+    let mut gone = std::collections::BTreeSet::new();
+    let mut added = 0;
+    for _ in 0..300 {
+        w.run(40).unwrap();
+        let now = ids(&w);
+        assert_eq!(now.len(), w.len(), "the ids are unique");
+        assert!(now.is_disjoint(&gone), "an id was given again: {:?}", now.intersection(&gone).collect::<Vec<_>>());
+        added += now.difference(&alive).count();
+        gone.extend(alive.difference(&now).copied());
+        alive = now;
+    }
+    eprintln!("{} particles left, {added} added, {} breakage events", gone.len(), w.breakage_records().len());
+    assert!(!gone.is_empty() && added > 0, "particles left ({}) and were added ({added})", gone.len());
+}
