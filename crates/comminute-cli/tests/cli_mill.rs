@@ -253,6 +253,11 @@ fn dem_run_grinds_an_ore_charge_and_compares_with_the_population_balance() {
     assert!(std::fs::read_to_string(out.join("index.html")).unwrap().contains("population balance"));
     let vtu = std::fs::read_to_string(out.join("vtk/particles_00002.vtu")).unwrap();
     assert!(vtu.contains("Name=\"diameter_mm\"") && vtu.contains("Name=\"damage\""));
+    // The particles in the order of their ids (the run renumbers them), each id once.
+    let at = vtu.find("Name=\"id\"").expect("an id array");
+    let values = &vtu[vtu[at..].find('>').unwrap() + at + 1..];
+    let ids: Vec<f64> = values[..values.find('<').unwrap()].split_whitespace().map(|v| v.parse().unwrap()).collect();
+    assert!(ids.len() > 10 && ids.windows(2).all(|w| w[0] < w[1]), "ids {ids:?}");
     // An [ore] without a [mill], and an unknown key, are refused with their key named.
     std::fs::write(&cfg, TINY_ORE_MILL.replace("[mill]", "[run]\nduration_s = 1\n[other]")).unwrap();
     let e = fails(&["dem", "run", cfg.to_str().unwrap()]);

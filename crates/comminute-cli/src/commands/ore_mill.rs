@@ -138,21 +138,27 @@ fn product_csv(sieves_m: &[f64], times: &[f64], passing: &[Vec<f64>]) -> String 
     s
 }
 
-/// A VTK snapshot of the world: particles with their diameter (mm) and damage `1 - E / E0`
-/// (0 for unbreakable media), and the drum.
+/// A VTK snapshot of the world: particles with their id, diameter (mm) and damage `1 - E / E0`
+/// (0 for unbreakable media), in the order of their ids (the run renumbers the particles in a
+/// spatial order; a particle that breaks leaves its id to its first fragment), and the drum.
 fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()> {
-    let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| [p.x, p.y, p.z]).collect();
-    let vel: Vec<[f64; 3]> = w.vel.iter().map(|v| [v.x, v.y, v.z]).collect();
-    let d_mm: Vec<f64> = w.radius.iter().map(|r| 2e3 * r).collect();
-    let damage: Vec<f64> = (0..w.len())
-        .map(|i| w.ore_strength(i).map_or(0.0, |s| 1.0 - s.fracture_energy_j_kg / s.initial_fracture_energy_j_kg))
+    let order = w.indices_by_id();
+    let pos: Vec<[f64; 3]> = order.iter().map(|&i| w.pos[i].to_array()).collect();
+    let vel: Vec<[f64; 3]> = order.iter().map(|&i| w.vel[i].to_array()).collect();
+    let radius: Vec<f64> = order.iter().map(|&i| w.radius[i]).collect();
+    let material: Vec<u32> = order.iter().map(|&i| w.material[i]).collect();
+    let id: Vec<f64> = order.iter().map(|&i| f64::from(w.id(i))).collect();
+    let d_mm: Vec<f64> = radius.iter().map(|r| 2e3 * r).collect();
+    let damage: Vec<f64> = order
+        .iter()
+        .map(|&i| w.ore_strength(i).map_or(0.0, |s| 1.0 - s.fracture_energy_j_kg / s.initial_fracture_energy_j_kg))
         .collect();
     let text = comminute_io::vtk::particles_vtu_with(
         &pos,
-        &w.radius,
+        &radius,
         &vel,
-        &w.material,
-        &[("diameter_mm", &d_mm), ("damage", &damage)],
+        &material,
+        &[("id", &id), ("diameter_mm", &d_mm), ("damage", &damage)],
     );
     comminute_io::vtk::write_vtu(&dir.join(format!("particles_{k:05}.vtu")), &text)?;
     if let Some(d) = &w.drum {
