@@ -258,6 +258,40 @@ pub struct BreakageCounts {
     pub max_energy_jump_j: Option<f64>,
 }
 
+/// A particle receives the loading energy `e` (J) of a contact into its episode (breakable
+/// particles only; see [`BreakageState::receive`]).
+#[inline]
+pub(crate) fn receive(episode_j: &mut f64, loaded: &mut bool, breakable: bool, e: f64) {
+    if breakable && e > 0.0 {
+        *episode_j += e;
+        *loaded = true;
+    }
+}
+
+/// At the end of a step: a particle's loading episode goes on if it was loaded in the step
+/// (the flag is reset), or ends, giving its specific energy (J/kg; its energy is reset).
+#[inline]
+pub(crate) fn end_episode(episode_j: &mut f64, loaded: &mut bool, mass_kg: f64) -> Option<f64> {
+    if *loaded {
+        *loaded = false;
+        None
+    } else if *episode_j > 0.0 {
+        let e = *episode_j / mass_kg;
+        *episode_j = 0.0;
+        Some(e)
+    } else {
+        None
+    }
+}
+
+/// What the force loop's sums read to book the loading energy of the contacts to the
+/// particles (see [`receive`]).
+pub(crate) struct BreakageShares<'a> {
+    pub strength: &'a [Option<OreStrength>],
+    pub share: &'a [Vec<f64>],
+    pub wall_share: &'a [f64],
+}
+
 /// Breakage state of a world (per particle, aligned with the particle arrays).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub(crate) struct BreakageState {
@@ -343,27 +377,6 @@ impl BreakageState {
                 (p.min(q), p.max(q))
             })
             .collect();
-    }
-
-    /// Adds the energy `e` (J) received by particle `i` in this step.
-    #[inline]
-    pub fn receive(&mut self, i: usize, e: f64) {
-        if self.strength[i].is_some() && e > 0.0 {
-            self.episode_j[i] += e;
-            self.loaded[i] = true;
-        }
-    }
-
-    /// Closes the episodes of the particles not loaded in this step.
-    pub fn end_step(&mut self, mass: &[f64]) {
-        for (i, (e, loaded)) in self.episode_j.iter_mut().zip(self.loaded.iter_mut()).enumerate() {
-            if *loaded {
-                *loaded = false;
-            } else if *e > 0.0 {
-                self.pending.push((i as u32, *e / mass[i]));
-                *e = 0.0;
-            }
-        }
     }
 
     /// t10 (fraction) of a parent of material `m`, diameter `d`, broken at `e_k` (J/kg).

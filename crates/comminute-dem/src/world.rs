@@ -189,6 +189,8 @@ struct BlockOut {
     cross: Vec<u32>,
     /// Sums over the block's contacts.
     totals: BlockTotals,
+    /// Pair blocks: the hits whose exclusion was released ([`HIT_RELEASED`]).
+    released: u32,
 }
 
 /// Sums over the contacts of one block of a force evaluation.
@@ -219,6 +221,8 @@ struct BlockSums {
     /// Lengths of [`BlockOut::events`] and [`BlockOut::angles`].
     events: u32,
     angles: u32,
+    /// [`BlockOut::released`].
+    released: u32,
 }
 
 impl BlockOut {
@@ -228,6 +232,7 @@ impl BlockOut {
             worst_overlap: self.worst_overlap,
             events: self.events.len() as u32,
             angles: self.angles.len() as u32,
+            released: self.released,
         }
     }
 }
@@ -335,6 +340,20 @@ struct SumJob<'a> {
     next: Option<[&'a mut [DVec3]; 5]>,
     /// The largest squared displacement since the last neighbour build after that drift.
     max_d2: f64,
+    /// Breakage: the loading energy the range's particles receive ([`Receipts`]).
+    receipts: Option<Receipts<'a>>,
+}
+
+/// The loading energy that the particles of one range receive in a step (breakage, see
+/// [`crate::breakage::receive`]): their episode energies and loaded flags, and
+/// what decides each contact's share.
+struct Receipts<'a> {
+    episode_j: &'a mut [f64],
+    loaded: &'a mut [bool],
+    state: &'a crate::breakage::BreakageShares<'a>,
+    /// The episodes that ended in this step, (particle, specific energy J/kg), in particle order
+    /// ([`crate::breakage::end_episode`]).
+    ended: &'a mut Vec<(u32, f64)>,
 }
 
 /// Per-step buffers of the force evaluation and the second kick.
@@ -347,6 +366,8 @@ struct StepScratch {
     /// The next step's positions, half-step velocities and spins, and predicted end-of-step
     /// velocities and spins, when the force evaluation has done its first half kick and drift.
     next: [Vec<DVec3>; 5],
+    /// Breakage: the loading episodes that ended in each range ([`Receipts::ended`]).
+    ended: Vec<Vec<(u32, f64)>>,
 }
 
 /// `v` in the order `order` (its item `order[k]` at `k`), when it holds an item per particle
@@ -1364,6 +1385,7 @@ impl World {
             gravity,
             ref_pos,
             lane_width,
+            breakage,
             ..
         } = self;
         let ctx = ForceCtx {
@@ -1415,7 +1437,7 @@ impl World {
                 let (out, sums) = outs.next().expect("a block output per block");
                 jobs.push(Job::Walls { i0: b * WALL_BLOCK, slots, busy, out, sums });
             }
-            let StepScratch { vel_end, omega_end, roll, rolling, next } = scratch;
+            let StepScratch { vel_end, omega_end, roll, rolling, next, ended } = scratch;
             debug_assert!(ranges.iter().all(|r| r.start.is_multiple_of(WALL_BLOCK) || r.is_empty()));
             let block_ranges: Vec<_> =
                 ranges.iter().map(|r| r.start.div_ceil(WALL_BLOCK)..r.end.div_ceil(WALL_BLOCK)).collect();
@@ -1424,6 +1446,27 @@ impl World {
                     let [a, b, c, d, e] = next;
                     let mut parts = [a, b, c, d, e].map(|v| split_ranges(v, &ranges).into_iter());
                     (0..threads).map(|_| Some(parts.each_mut().map(|p| p.next().expect("a part per range")))).collect()
+                }
+                None => (0..threads).map(|_| None).collect(),
+            };
+            // Breakage: each range's particles receive their loading energy in its sums.
+            let shares;
+            ended.resize_with(threads, Vec::new);
+            let mut receipts: Vec<Option<Receipts<'_>>> = match breakage.as_deref_mut() {
+                Some(b) => {
+                    let crate::breakage::BreakageState { spec, strength, episode_j, loaded, .. } = b;
+                    shares =
+                        crate::breakage::BreakageShares { strength, share: &spec.share, wall_share: &spec.wall_share };
+                    let shares = &shares;
+                    split_ranges(episode_j, &ranges)
+                        .into_iter()
+                        .zip(split_ranges(loaded, &ranges))
+                        .zip(ended.iter_mut())
+                        .map(|((episode_j, loaded), ended)| {
+                            ended.clear();
+                            Some(Receipts { episode_j, loaded, state: shares, ended })
+                        })
+                        .collect()
                 }
                 None => (0..threads).map(|_| None).collect(),
             };
@@ -1444,8 +1487,12 @@ impl World {
                     rolling,
                     next: next.take(),
                     max_d2: 0.0,
+                    receipts: None,
                 })
                 .collect();
+            for (s, r) in sums.iter_mut().zip(receipts.iter_mut()) {
+                s.receipts = r.take();
+            }
             // A block is the thread's whose range holds its first particle.
             let block_owner = |k: usize| {
                 let i = if k < pair_blocks { pairs[k * PAIR_BLOCK].0 as usize } else { (k - pair_blocks) * WALL_BLOCK };
@@ -1483,19 +1530,12 @@ impl World {
             e_n += sums.totals.e_n;
             e_t += sums.totals.e_t;
             pair_contacts += sums.totals.contacts;
-            if let Some(b) = &mut breakage {
-                for o in &out.pair_hits {
-                    let k = o.k as usize;
-                    if o.flags & HIT_RELEASED != 0 {
-                        b.excluded.remove(&self.pairs[k]);
-                    }
-                    if o.flags & HIT_TOUCHING != 0 && o.load_w > 0.0 {
-                        let (iu, ju) = (self.pairs[k].0 as usize, self.pairs[k].1 as usize);
-                        let (mi, mj) = (self.material[iu] as usize, self.material[ju] as usize);
-                        let share = b.spec.share[mi][mj];
-                        b.receive(iu, share * o.load_w * dt);
-                        b.receive(ju, (1.0 - share) * o.load_w * dt);
-                    }
+            // (The loading energies were received in the sums.)
+            if let Some(b) = &mut breakage
+                && sums.released > 0
+            {
+                for o in out.pair_hits.iter().filter(|o| o.flags & HIT_RELEASED != 0) {
+                    b.excluded.remove(&self.pairs[o.k as usize]);
                 }
             }
         }
@@ -1513,12 +1553,6 @@ impl World {
             drum_torque_rolling += b.drum_torque_rolling;
             wall_work += b.wall_work;
             rolling_spin += b.rolling_spin;
-            if let Some(b) = &mut breakage {
-                for o in out.wall_hits.iter().filter(|o| o.load_w > 0.0) {
-                    let share = b.spec.wall_share[self.material[o.i as usize] as usize];
-                    b.receive(o.i as usize, share * o.load_w * dt);
-                }
-            }
             if sums.events > 0 {
                 self.events.extend(out.events.iter().map(|e| e.with_ids(&self.id)));
             }
@@ -1531,7 +1565,10 @@ impl World {
             }
         }
         if let Some(b) = &mut breakage {
-            b.end_step(&self.mass);
+            // The episodes that ended, in particle order (the ranges are in order).
+            for e in &self.scratch.ended[..threads] {
+                b.pending.extend_from_slice(e);
+            }
         }
         self.breakage = breakage;
         if kick {
@@ -1768,6 +1805,15 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
     {
         // Of length `len`: the range checks above are the bounds checks.
         let (force, torque, roll) = (&mut s.force[..len], &mut s.torque[..len], &mut s.roll[..len]);
+        // Breakage: the loading energy of the contacts, to the particles as their materials
+        // share it, in the order of the pairs and then of the walls, as one thread would.
+        let mut receipts = s.receipts.as_mut();
+        let dt = ctx.dt;
+        let receive = |r: &mut Option<&mut Receipts<'_>>, m: usize, e: f64| {
+            if let Some(r) = r {
+                crate::breakage::receive(&mut r.episode_j[m], &mut r.loaded[m], r.state.strength[i0 + m].is_some(), e);
+            }
+        };
         // For each particle, in pair order: first the pairs `(q, p)` of smaller `q` (in blocks of
         // pairs wholly below the range only those joining a particle of another range can reach
         // it: the block's cross list), then its own pairs `(p, r)`; the blocks of pairs above the
@@ -1783,6 +1829,17 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
                 if let Some(m) = mj {
                     force[m] -= o.force_i;
                     torque[m] += o.torque_j;
+                }
+                if o.load_w > 0.0
+                    && let Some(r) = &receipts
+                {
+                    let share = r.state.share[ctx.material[i as usize] as usize][ctx.material[j as usize] as usize];
+                    if let Some(m) = mi {
+                        receive(&mut receipts, m, share * o.load_w * dt);
+                    }
+                    if let Some(m) = mj {
+                        receive(&mut receipts, m, (1.0 - share) * o.load_w * dt);
+                    }
                 }
             }
             if o.flags & HIT_ACTIVE != 0 {
@@ -1822,6 +1879,21 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
                 force[m] += o.force;
                 torque[m] += o.torque;
                 roll[m] += o.roll;
+                if o.load_w > 0.0
+                    && let Some(r) = &receipts
+                {
+                    let share = r.state.wall_share[ctx.material[o.i as usize] as usize];
+                    receive(&mut receipts, m, share * o.load_w * dt);
+                }
+            }
+        }
+        // The episodes of the particles not loaded in this step end.
+        if let Some(r) = receipts {
+            for (m, (e, loaded)) in r.episode_j.iter_mut().zip(r.loaded.iter_mut()).enumerate() {
+                let i = i0 + m;
+                if let Some(ended) = crate::breakage::end_episode(e, loaded, ctx.mass[i]) {
+                    r.ended.push((i as u32, ended));
+                }
             }
         }
     }
@@ -1903,6 +1975,7 @@ fn run_job(ctx: &ForceCtx<'_>, job: &mut Job<'_>) {
 fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], flags: &mut [u8], out: &mut BlockOut) {
     assert_eq!(flags.len(), contacts.len());
     out.pair_hits.clear();
+    out.released = 0;
     out.cross.clear();
     out.events.clear();
     out.worst_overlap = (0.0, 0);
@@ -1936,6 +2009,7 @@ fn pair_block(ctx: &ForceCtx<'_>, k0: usize, contacts: &mut [Contact], flags: &m
                 if c.excluded {
                     c.excluded = false;
                     out.pair_hits.push(PairHit::flags_only(k0 + m, HIT_RELEASED));
+                    out.released += 1;
                 }
             }
             continue;
