@@ -615,7 +615,7 @@ pub struct World {
     /// The inputs the wall caches were built from (`None`: not built).
     #[serde(skip)]
     wall_cache_key: Option<WallCacheKey>,
-    /// The lifters of the drum, prepared for the contact queries of one force evaluation.
+    /// The lifters of the drum, prepared for the contact queries of a run ([`World::run`]).
     #[serde(skip)]
     lifters: PreparedLifters,
     /// Threads of the force loops (1: this thread only).
@@ -1321,9 +1321,6 @@ impl World {
             self.pair_flags.clear();
             self.pair_flags.extend(self.pair_contacts.iter().map(Contact::flags));
         }
-        if let Some(ds) = &self.drum {
-            self.lifters = ds.drum.prepare();
-        }
         if !self.meshes.is_empty() && !self.mesh_candidates_fresh() {
             self.refresh_wall_caches();
         }
@@ -1608,6 +1605,8 @@ impl World {
         self.start_team()?;
         // The drum, the walls or the skin may have been edited between runs.
         self.ensure_wall_caches();
+        // Within a run the drum turns, its lifters stay.
+        self.lifters = self.drum.as_ref().map(|ds| ds.drum.prepare()).unwrap_or_default();
         // The kick factors follow the masses, which change within a run only by breakage (which
         // updates them); between runs the public fields may have been edited.
         self.update_kicks(0.5 * self.dt);
