@@ -707,6 +707,10 @@ impl World {
             let r = 0.5 * d;
             let c = apply_bounds(prog.offsets_m[k], r, &bounds);
             let idx = if k == 0 {
+                // The first fragment takes the parent's place, not its id.
+                if !self.id.is_empty() {
+                    self.id[i] = self.fresh_id();
+                }
                 self.pos[i] = x0 + c;
                 self.radius[i] = r;
                 b.id[i] = b.next_id;

@@ -750,14 +750,20 @@ impl World {
         self.omega_pred.push(DVec3::ZERO);
         self.wall_slots.push([WallSlot::default(); MAX_WALL_CONTACTS]);
         if !self.id.is_empty() {
-            if self.next_id == 0 {
-                self.next_id = self.id.iter().max().map_or(0, |m| m + 1);
-            }
-            self.id.push(self.next_id);
-            self.next_id += 1;
+            let id = self.fresh_id();
+            self.id.push(id);
         }
         self.ref_pos.clear();
         self.pos.len() - 1
+    }
+
+    /// An id never given before, for a particle added while the ids are in use.
+    pub(crate) fn fresh_id(&mut self) -> u32 {
+        if self.next_id == 0 {
+            self.next_id = self.id.iter().max().map_or(0, |m| m + 1);
+        }
+        self.next_id += 1;
+        self.next_id - 1
     }
 
     /// The id of particle `i`: its index when it was added (particles keep their ids when

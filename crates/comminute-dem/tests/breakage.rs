@@ -430,21 +430,23 @@ fn an_ore_grind_resumes_exactly_from_its_checkpoint() {
     assert!(e.contains("sieves"), "{e}");
 }
 
-/// In a world that renumbers its particles (spatial order), a particle that leaves (broken
-/// into fines only) takes its id with it: no particle added later gets it.
+/// In a world that renumbers its particles (spatial order), every particle that breaks leaves
+/// with its id, and every fragment gets an id never given before: the ids that leave are the
+/// broken particles, those that come are their progeny, and none comes back.
 #[test]
-fn ids_of_removed_particles_are_never_given_again() {
+fn ids_of_broken_particles_leave_with_them_and_are_never_given_again() {
     let mut w = box_world(1);
     w.sort_particles = true;
     // The first step builds the neighbour list and gives the ids.
     w.step().unwrap();
+    let records_before = w.breakage_records().len();
     let ids = |w: &World| (0..w.len()).map(|i| w.id(i)).collect::<std::collections::BTreeSet<u32>>();
     let mut alive = ids(&w);
     assert_eq!(alive.len(), w.len(), "the ids are unique");
     let mut gone = std::collections::BTreeSet::new();
     let mut added = 0;
-    for _ in 0..300 {
-        w.run(40).unwrap();
+    for _ in 0..12_000 {
+        w.step().unwrap();
         let now = ids(&w);
         assert_eq!(now.len(), w.len(), "the ids are unique");
         assert!(now.is_disjoint(&gone), "an id was given again: {:?}", now.intersection(&gone).collect::<Vec<_>>());
@@ -452,6 +454,10 @@ fn ids_of_removed_particles_are_never_given_again() {
         gone.extend(alive.difference(&now).copied());
         alive = now;
     }
-    eprintln!("{} particles left, {added} added, {} breakage events", gone.len(), w.breakage_records().len());
-    assert!(!gone.is_empty() && added > 0, "particles left ({}) and were added ({added})", gone.len());
+    let records = &w.breakage_records()[records_before..];
+    let progeny: usize = records.iter().map(|r| r.n_progeny as usize).sum();
+    eprintln!("{} breakage events, {} ids left, {added} ids came, {progeny} progeny", records.len(), gone.len());
+    assert!(records.len() >= 20, "only {} breakage events", records.len());
+    assert_eq!(gone.len(), records.len(), "one id leaves per broken particle");
+    assert_eq!(added, progeny, "one new id per fragment");
 }

@@ -140,7 +140,7 @@ fn product_csv(sieves_m: &[f64], times: &[f64], passing: &[Vec<f64>]) -> String 
 
 /// A VTK snapshot of the world: particles with their id, diameter (mm) and damage `1 - E / E0`
 /// (0 for unbreakable media), in the order of their ids (the run renumbers the particles in a
-/// spatial order; a particle that breaks leaves its id to its first fragment), and the drum.
+/// spatial order; the fragments of a broken particle get new ids), and the drum.
 fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()> {
     let order = w.indices_by_id();
     let pos: Vec<[f64; 3]> = order.iter().map(|&i| w.pos[i].to_array()).collect();
