@@ -254,9 +254,7 @@ fn dem_run_grinds_an_ore_charge_and_compares_with_the_population_balance() {
     let vtu = std::fs::read_to_string(out.join("vtk/particles_00002.vtu")).unwrap();
     assert!(vtu.contains("Name=\"diameter_mm\"") && vtu.contains("Name=\"damage\""));
     // The particles in the order of their ids (the run renumbers them), each id once.
-    let at = vtu.find("Name=\"id\"").expect("an id array");
-    let values = &vtu[vtu[at..].find('>').unwrap() + at + 1..];
-    let ids: Vec<f64> = values[..values.find('<').unwrap()].split_whitespace().map(|v| v.parse().unwrap()).collect();
+    let ids = vtu_values(&vtu, "id");
     assert!(ids.len() > 10 && ids.windows(2).all(|w| w[0] < w[1]), "ids {ids:?}");
     // An [ore] without a [mill], and an unknown key, are refused with their key named.
     std::fs::write(&cfg, TINY_ORE_MILL.replace("[mill]", "[run]\nduration_s = 1\n[other]")).unwrap();
@@ -286,9 +284,7 @@ fn dem_run_grinds_an_ore_charge_with_a_ball_mix() {
     ]);
     // Both ball sizes in the charge (the snapshot's diameters), the ore ground and sampled.
     let vtu = std::fs::read_to_string(out.join("vtk/particles_00000.vtu")).unwrap();
-    let at = vtu.find("Name=\"diameter_mm\"").unwrap();
-    let values = &vtu[vtu[at..].find('>').unwrap() + at + 1..];
-    let d: Vec<f64> = values[..values.find('<').unwrap()].split_whitespace().map(|v| v.parse().unwrap()).collect();
+    let d = vtu_values(&vtu, "diameter_mm");
     let n_balls = s["n_balls"].as_u64().unwrap() as usize;
     for size in [12.0, 8.0] {
         assert!(d[..n_balls].iter().any(|&x| (x - size).abs() < 1e-9), "no {size} mm ball in {:?}", &d[..n_balls]);
@@ -298,6 +294,13 @@ fn dem_run_grinds_an_ore_charge_with_a_ball_mix() {
     // The population balance takes one ball size: it is skipped, and says why.
     assert!(s["pbm_skipped"].as_str().unwrap().contains("one ball size"), "{}", s["pbm_skipped"]);
     assert!(s["pbm_passing_final"].is_null() || s["pbm_passing_final"].as_array().is_some_and(|a| a.is_empty()));
+}
+
+/// The values of the point-data array `name` of a `.vtu` file's text.
+fn vtu_values(vtu: &str, name: &str) -> Vec<f64> {
+    let at = vtu.find(&format!("Name=\"{name}\"")).unwrap_or_else(|| panic!("no {name} array"));
+    let values = &vtu[vtu[at..].find('>').unwrap() + at + 1..];
+    values[..values.find('<').unwrap()].split_whitespace().map(|v| v.parse().unwrap()).collect()
 }
 
 /// The reference STL drum of the lab mill (8 square lifters), if the shared benchmarks are there.
