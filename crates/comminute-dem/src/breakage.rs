@@ -258,8 +258,8 @@ pub struct BreakageCounts {
     pub max_energy_jump_j: Option<f64>,
 }
 
-/// A particle receives the loading energy `e` (J) of a contact into its episode (breakable
-/// particles only; see [`BreakageState::receive`]).
+/// A particle receives the loading energy `e` (J) of a contact into its loading episode
+/// (breakable particles only), added up over the steps of the episode ([`end_episode`]).
 #[inline]
 pub(crate) fn receive(episode_j: &mut f64, loaded: &mut bool, breakable: bool, e: f64) {
     if breakable && e > 0.0 {

@@ -189,7 +189,7 @@ impl<const L: usize> V<L> {
     }
 }
 
-/// `L` Hertz-Mindlin contacts: their [`ContactGeometry`], end-of-step velocities `v_pred`,
+/// `L` Hertz-Mindlin contacts: their [`ContactGeometry`](crate::contact::ContactGeometry), end-of-step velocities `v_pred`,
 /// histories and per-lane pair parameters (the fields of [`PairParams`] that vary).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Lanes<const L: usize> {

@@ -356,6 +356,14 @@ struct Receipts<'a> {
     ended: &'a mut Vec<(u32, f64)>,
 }
 
+impl Receipts<'_> {
+    /// Particle `m` of the range (`i` in the world) receives the loading energy `e` (J).
+    #[inline]
+    fn receive(&mut self, m: usize, i: usize, e: f64) {
+        crate::breakage::receive(&mut self.episode_j[m], &mut self.loaded[m], self.state.strength[i].is_some(), e);
+    }
+}
+
 /// Per-step buffers of the force evaluation and the second kick.
 #[derive(Debug, Clone, Default)]
 struct StepScratch {
@@ -1238,7 +1246,6 @@ impl World {
         self.threads.max(1)
     }
 
-    /// The occupied-slot masks, from the wall slots.
     /// Empties the caches derived from the contacts (`pair_flags`, `wall_busy`) after a change
     /// of `pair_contacts` or `wall_slots` outside the force loop: the next force evaluation
     /// rebuilds them.
@@ -1247,6 +1254,7 @@ impl World {
         self.wall_busy.clear();
     }
 
+    /// The occupied-slot masks, from the wall slots.
     fn rebuild_wall_busy(&mut self) {
         self.wall_busy.clear();
         self.wall_busy.extend(self.wall_slots.iter().map(occupied_slots));
@@ -1455,7 +1463,7 @@ impl World {
             // Breakage: each range's particles receive their loading energy in its sums.
             let shares;
             ended.resize_with(threads, Vec::new);
-            let mut receipts: Vec<Option<Receipts<'_>>> = match breakage.as_deref_mut() {
+            let receipts: Vec<Option<Receipts<'_>>> = match breakage.as_deref_mut() {
                 Some(b) => {
                     let crate::breakage::BreakageState { spec, strength, episode_j, loaded, .. } = b;
                     shares =
@@ -1479,8 +1487,8 @@ impl World {
                 .zip(split_ranges(roll, &ranges))
                 .zip(split_ranges(vel_end, &ranges).into_iter().zip(split_ranges(omega_end, &ranges)))
                 .zip(split_ranges(rolling, &block_ranges).into_iter().zip(nexts.iter_mut()))
-                .zip(&ranges)
-                .map(|(((((force, torque), roll), (vel_end, omega_end)), (rolling, next)), r)| SumJob {
+                .zip(ranges.iter().zip(receipts))
+                .map(|(((((force, torque), roll), (vel_end, omega_end)), (rolling, next)), (r, receipts))| SumJob {
                     i0: r.start,
                     force,
                     torque,
@@ -1490,12 +1498,9 @@ impl World {
                     rolling,
                     next: next.take(),
                     max_d2: 0.0,
-                    receipts: None,
+                    receipts,
                 })
                 .collect();
-            for (s, r) in sums.iter_mut().zip(receipts.iter_mut()) {
-                s.receipts = r.take();
-            }
             // A block is the thread's whose range holds its first particle.
             let block_owner = |k: usize| {
                 let i = if k < pair_blocks { pairs[k * PAIR_BLOCK].0 as usize } else { (k - pair_blocks) * WALL_BLOCK };
@@ -1814,11 +1819,6 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
         // share it, in the order of the pairs and then of the walls, as one thread would.
         let mut receipts = s.receipts.as_mut();
         let dt = ctx.dt;
-        let receive = |r: &mut Option<&mut Receipts<'_>>, m: usize, e: f64| {
-            if let Some(r) = r {
-                crate::breakage::receive(&mut r.episode_j[m], &mut r.loaded[m], r.state.strength[i0 + m].is_some(), e);
-            }
-        };
         // For each particle, in pair order: first the pairs `(q, p)` of smaller `q` (in blocks of
         // pairs wholly below the range only those joining a particle of another range can reach
         // it: the block's cross list), then its own pairs `(p, r)`; the blocks of pairs above the
@@ -1836,14 +1836,14 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
                     torque[m] += o.torque_j;
                 }
                 if o.load_w > 0.0
-                    && let Some(r) = &receipts
+                    && let Some(r) = receipts.as_deref_mut()
                 {
                     let share = r.state.share[ctx.material[i as usize] as usize][ctx.material[j as usize] as usize];
                     if let Some(m) = mi {
-                        receive(&mut receipts, m, share * o.load_w * dt);
+                        r.receive(m, i as usize, share * o.load_w * dt);
                     }
                     if let Some(m) = mj {
-                        receive(&mut receipts, m, (1.0 - share) * o.load_w * dt);
+                        r.receive(m, j as usize, (1.0 - share) * o.load_w * dt);
                     }
                 }
             }
@@ -1885,10 +1885,10 @@ fn sum_job(ctx: &ForceCtx<'_>, s: &mut SumJob<'_>, jobs: &Finished<'_, Job<'_>>,
                 torque[m] += o.torque;
                 roll[m] += o.roll;
                 if o.load_w > 0.0
-                    && let Some(r) = &receipts
+                    && let Some(r) = receipts.as_deref_mut()
                 {
                     let share = r.state.wall_share[ctx.material[o.i as usize] as usize];
-                    receive(&mut receipts, m, share * o.load_w * dt);
+                    r.receive(m, o.i as usize, share * o.load_w * dt);
                 }
             }
         }
