@@ -238,6 +238,7 @@ fn dem_run_grinds_an_ore_charge_and_compares_with_the_population_balance() {
         "1",
     ]);
     assert!(s["n_feed_particles"].as_u64().unwrap() > 10);
+    assert_eq!(s["periodic"], false);
     let dem = s["dem_passing_final"].as_array().unwrap();
     let pbm = s["pbm_passing_final"].as_array().unwrap();
     assert_eq!(dem.len(), s["sieves_mm"].as_array().unwrap().len());
@@ -413,6 +414,22 @@ fn dem_mill_periodic_along_the_axis() {
     short[k] = "0.04".into();
     let e = fails(&strs(&args(&short, &["--periodic"])));
     assert!(e.contains("too short"), "{e}");
+}
+
+/// An ore mill in a periodic slice (no end plates) grinds; the summary says it is periodic.
+#[test]
+fn dem_run_grinds_ore_in_a_periodic_slice() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("ore.toml");
+    let periodic = TINY_ORE_MILL.replace("length_m = 0.03\n", "length_m = 0.03\nperiodic = true\n");
+    assert_ne!(periodic, TINY_ORE_MILL);
+    std::fs::write(&cfg, periodic.replace("grind_s = 0.04", "grind_s = 0.02")).unwrap();
+    let s = ok_json(&["dem", "run", cfg.to_str().unwrap(), "--quiet"]);
+    assert_eq!(s["periodic"], true);
+    assert!(s["n_feed_particles"].as_u64().unwrap() > 0);
+    assert!(s["power_torque_w"].as_f64().unwrap().is_finite());
+    let passing: Vec<f64> = s["dem_passing_final"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!(passing.windows(2).all(|w| w[0] <= w[1]), "{passing:?}");
 }
 
 #[test]

@@ -46,7 +46,14 @@
 //! 3. A newborn still overlapping a wall after rule 1 is moved out of it along the wall normal.
 //!
 //! So kinetic plus elastic energy never jumps up at breakage; the parent's elastic contact
-//! energy at the moment of breakage is lost with it (it went into the fracture).
+//! energy at the moment of breakage is lost with it (it went into the fracture). The fines
+//! take their kinetic and gravitational energy out of the simulation
+//! ([`BreakageCounts::fines_energy_j`]): with the potential energy's zero at a mill's axis,
+//! above the charge, the world's energy rises when fines leave, by that much and no more.
+//!
+//! In a periodic drum ([`crate::walls::Drum::periodic`]) the rules see the partners through
+//! the slice's boundary: rule 1 bounds the progeny by the nearest image of each body the
+//! parent touched, and rule 2 finds the overlapping pairs through the boundary.
 
 use std::collections::BTreeSet;
 
@@ -253,9 +260,16 @@ pub struct BreakageCounts {
     pub apply_s: f64,
     /// With [`World::check_breakage_energy`]: the largest change of the world's kinetic +
     /// gravitational + elastic energy across the replacement of the particles broken in one
-    /// step (J); it must not be positive (up to rounding).
+    /// step, the energy the fines took out of the simulation counted as kept
+    /// ([`BreakageCounts::fines_energy_j`]) (J); it must not be positive (up to rounding).
     #[serde(default)]
     pub max_energy_jump_j: Option<f64>,
+    /// Kinetic plus gravitational energy that the fines took out of the simulation (J): each
+    /// event's fines mass at the parent's velocity and centre (the world's energy, zero at the
+    /// origin, falls by this when fines leave: by a negative amount for fines below the
+    /// origin, as in a mill whose axis is the origin).
+    #[serde(default)]
+    pub fines_energy_j: f64,
 }
 
 /// A particle receives the loading energy `e` (J) of a contact into its loading episode
@@ -486,6 +500,7 @@ pub struct OreProduct {
 }
 
 use crate::events::CollisionKind;
+use crate::neighbor::periodic_shift;
 use crate::walls::WallContacts;
 use crate::world::{Contact, FREE, WallSlot, World, reorder};
 
@@ -595,7 +610,7 @@ impl World {
             None
         };
         let Some(mut b) = self.breakage.take() else { return Ok(()) };
-        let events_before = b.records.len();
+        let (events_before, fines_before) = (b.records.len(), b.counts.fines_energy_j);
         let t0 = std::time::Instant::now();
         let r = self.apply_breakage_with(&mut b);
         b.counts.apply_s += t0.elapsed().as_secs_f64();
@@ -604,7 +619,8 @@ impl World {
             && self.breakage_records().len() > events_before
         {
             self.ensure_neighbours();
-            let jump = self.mechanical_energy() - e0;
+            let fines = self.breakage.as_ref().map_or(0.0, |b| b.counts.fines_energy_j - fines_before);
+            let jump = self.mechanical_energy() + fines - e0;
             if let Some(b) = &mut self.breakage {
                 b.counts.max_energy_jump_j = Some(b.counts.max_energy_jump_j.map_or(jump, |m| m.max(jump)));
             }
@@ -641,6 +657,7 @@ impl World {
         let (v0, w0) = (self.vel[i], self.omega[i]);
         let rho = m0 / (4.0 / 3.0 * std::f64::consts::PI * r0.powi(3));
         let t = self.time;
+        let period = self.period_y();
         // The bodies the parent touches bound the progeny; its contacts end.
         let mut bounds = Vec::new();
         for k in 0..self.pairs.len() {
@@ -649,7 +666,12 @@ impl World {
                 continue;
             }
             let j = if a == i { c } else { a };
-            let d = self.pos[j] - x0;
+            let mut d = self.pos[j] - x0;
+            if let Some(l) = period {
+                // The partner's nearest image (a periodic drum: the pair may meet through the
+                // slice's boundary).
+                d.y += periodic_shift(d.y, l);
+            }
             let dist = d.length();
             let overlap = r0 + self.radius[j] - dist;
             if !self.pair_contacts[k].excluded && overlap > 0.0 && dist > 0.0 {
@@ -679,6 +701,7 @@ impl World {
         let (prog, t10, alpha) = b.progeny(i, mat, 2.0 * r0, rho, e_k)?;
         let masses = prog.masses_kg(rho);
         let fines = m0 - masses.iter().sum::<f64>();
+        b.counts.fines_energy_j += fines * (0.5 * v0.length_squared() - self.gravity.dot(x0));
         b.records.push(BreakageRecord {
             time_s: t,
             particle_id: b.id[i],
@@ -785,7 +808,7 @@ impl World {
             }
         }
         let mut pairs = Vec::new();
-        crate::neighbor::build_pairs(&self.pos, &self.radius, 0.0, &mut pairs);
+        crate::neighbor::build_pairs_periodic(&self.pos, &self.radius, 0.0, self.period_y(), &mut pairs);
         for (p, q) in pairs {
             if is_new[p as usize] || is_new[q as usize] {
                 b.excluded.insert((p, q));

@@ -10,6 +10,10 @@
 //! feed. The time step is the smaller of the mill's and `dt_fraction` of the Rayleigh time of
 //! the smallest progeny (the cut-off size), since progeny down to it are simulated.
 //!
+//! The drum is the analytic one, with end plates or periodic along its axis
+//! ([`MillSpec::periodic`]: the ore is placed clear of the balls' nearest images too, and the
+//! breakage rules see the partners through the slice's boundary).
+//!
 //! The energy split between ore and steel follows the compliances of the contact materials:
 //! when the moduli are softened for speed (as the CT13 steel's 10 GPa shear modulus is), keep
 //! the ore's and the steel's in their real ratio.
@@ -24,6 +28,7 @@ use crate::contact::{ElasticMaterial, NormalModel, PairParams, compliance_share,
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
 use crate::mill::MillSpec;
+use crate::neighbor::periodic_shift;
 use crate::world::World;
 
 /// The ore charge of a mill.
@@ -251,9 +256,18 @@ impl OreMillSpec {
         let d_max = feed[0];
         let r_in = 0.5 * m.diameter_m - r_ball - 0.5 * d_max;
         let clear = r_ball + 0.5 * d_max + 0.02 * d_max;
+        // In a periodic drum a ball near one end of the slice is near a site at the other.
+        let period = w.period_y();
+        let apart = |b: DVec3, p: DVec3| {
+            let mut d = b - p;
+            if let Some(l) = period {
+                d.y += periodic_shift(d.y, l);
+            }
+            d.length_squared() > clear * clear
+        };
         let sites: Vec<DVec3> = crate::mill::insertion_lattice(r_in, m.length_m, d_max)
             .into_iter()
-            .filter(|p| w.pos[..n_balls].iter().all(|b| b.distance_squared(*p) > clear * clear))
+            .filter(|p| w.pos[..n_balls].iter().all(|b| apart(*b, *p)))
             .collect();
         if sites.len() < feed.len() {
             return Err(DemError::Insertion(format!(

@@ -1181,9 +1181,6 @@ impl World {
                  not a continuing shell; use the analytic drum"
                 .into());
         }
-        if self.breakage.is_some() {
-            return bad("breakage is not available in a periodic drum (no end plates)".into());
-        }
         let max_r = self.radius.iter().fold(0.0_f64, |m, &r| m.max(r));
         let need = 2.0 * (2.0 * max_r + self.neighbour_skin());
         if l <= need {

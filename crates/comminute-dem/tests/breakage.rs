@@ -461,3 +461,130 @@ fn ids_of_broken_particles_leave_with_them_and_are_never_given_again() {
     assert_eq!(gone.len(), records.len(), "one id leaves per broken particle");
     assert_eq!(added, progeny, "one new id per fragment");
 }
+
+use comminute_dem::walls::Drum;
+use comminute_dem::world::DrumState;
+
+/// An ore particle (r = 8 mm) flying at 30 m/s along -y into a steel ball (r = 8 mm) at rest,
+/// with a second steel ball beside its path, in a periodic slice 64 mm long of a wide smooth
+/// drum (no gravity, the shell far away). The ore starts at `y0`, 0.5 mm from the first ball
+/// (its centre 16.5 mm further along -y); the second ball's centre is 16.005 mm away along +x
+/// and 0.6 mm along -y, so that the ore stops 5 um from it, where it breaks: the progeny that
+/// poke out of the parent overlap that ball (positions mod the period).
+fn periodic_impact(y0: f64, seed: u64) -> World {
+    let l = 0.064;
+    let cutoff = 1.5e-3;
+    let dt = 0.2 * rayleigh_time(0.5 * cutoff, &ORE);
+    let mut w = world(dt, BreakageCriterion::SpecificEnergy { threshold_j_kg: 20.0 }, cutoff, seed, |w| {
+        w.gravity = DVec3::ZERO;
+        w.drum = Some(DrumState { drum: Drum::smooth(2.0, l).unwrap().periodic(true), theta: 0.0, omega: 0.0 });
+        let steel = STEEL.density_kg_m3;
+        w.add_sphere(DVec3::new(0.3, y0, 0.3), DVec3::new(0.0, -30.0, 0.0), 0.008, ORE.density_kg_m3, 0);
+        w.add_sphere(DVec3::new(0.3, (y0 - 0.0165).rem_euclid(l), 0.3), DVec3::ZERO, 0.008, steel, 1);
+        w.add_sphere(DVec3::new(0.316005, (y0 - 0.0006).rem_euclid(l), 0.3), DVec3::ZERO, 0.008, steel, 1);
+    });
+    w.check_breakage_energy(true);
+    w
+}
+
+/// A breakage through the boundary of a periodic slice is the one inside the slice: the same
+/// progeny, bounded by the ball the parent presses into (rule 1 of the breakage module, with
+/// the ball's nearest image), and the newborn that overlap the ball beside them kept from
+/// interacting with it (rule 2, pairs found through the boundary). The impact at the boundary
+/// (the ore at y = 0.2 mm, the balls at y = L - 16.3 mm and L - 0.4 mm) against the same
+/// impact moved half a period along the axis. Without the nearest image in rule 1 seeds 2 and
+/// 5 differ by 0.2 and 0.9 mm; without it in rule 2 seed 4 stops with a progeny deep inside
+/// the second ball.
+#[test]
+fn a_breakage_through_the_periodic_boundary_is_the_one_inside_the_slice() {
+    let l = 0.064;
+    for seed in [2, 4, 5] {
+        let (mut across, mut inside) = (periodic_impact(0.0002, seed), periodic_impact(0.0002 + 0.5 * l, seed));
+        across.run(3000).unwrap();
+        inside.run(3000).unwrap();
+        let (ra, rb) = (across.breakage_records(), inside.breakage_records());
+        assert_eq!((ra.len(), rb.len()), (1, 1), "one breakage each: {ra:?} {rb:?}");
+        assert!(ra[0].n_progeny >= 20 && ra[0].n_progeny == rb[0].n_progeny, "{ra:?} {rb:?}");
+        let rel = (ra[0].specific_energy_j_kg / rb[0].specific_energy_j_kg - 1.0).abs();
+        assert!(rel < 1e-9, "impact energies differ by {rel:e}");
+        let jump = across.breakage_counts().unwrap().max_energy_jump_j.unwrap();
+        assert!(jump <= 0.0, "the breakage created {jump} J");
+        let (a, b) = (across.indices_by_id(), inside.indices_by_id());
+        assert_eq!(a.len(), b.len());
+        let mut worst = 0.0_f64;
+        for (&i, &j) in a.iter().zip(&b) {
+            let mut d = across.pos[i] - inside.pos[j];
+            d.y -= 0.5 * l;
+            d.y -= l * (d.y / l).round();
+            worst = worst.max(d.length()).max((across.vel[i] - inside.vel[j]).length() * 1e-3);
+        }
+        eprintln!("seed {seed}: {} progeny, worst difference {worst:e} m, energy jump {jump:e} J", ra[0].n_progeny);
+        assert!(worst < 1e-9, "seed {seed}: the runs differ by {worst:e} m");
+    }
+}
+
+/// A batch grind in the small mill with end plates and in a periodic slice of it (no end
+/// plates): the ore is placed clear of the balls (through the slice's boundary too), breaks
+/// with exact mass, creates no energy at any breakage event (the energy the fines take out
+/// counted as kept: without it the mill's energy rises by up to 1e-5 J at an event, the fines'
+/// negative potential energy leaving) and grinds finer; in the slice particles touch through
+/// the boundary.
+#[test]
+fn ore_mills_closed_and_periodic_grind_with_exact_mass_and_no_energy_created_at_breakage() {
+    for periodic in [false, true] {
+        let mut spec = small_ore_mill(0.06);
+        spec.mill.periodic = periodic;
+        spec.charge.ore.criterion = BreakageCriterion::SpecificEnergy { threshold_j_kg: 0.3 };
+        spec.charge.powder_filling = 0.3;
+        let (mut w, n_balls, n_feed) = spec.build().unwrap();
+        assert_eq!(w.period_y(), periodic.then_some(spec.mill.length_m));
+        let l = w.period_y().unwrap_or(f64::INFINITY);
+        // The pairs that touch, and those of them that touch through the slice's boundary.
+        let touching = |w: &World| {
+            let (mut all, mut through) = (0, 0);
+            for i in 0..w.len() {
+                for j in i + 1..w.len() {
+                    let mut d = w.pos[i] - w.pos[j];
+                    let shift = if periodic { l * (d.y / l).round() } else { 0.0 };
+                    d.y -= shift;
+                    if d.length() < w.radius[i] + w.radius[j] {
+                        all += 1;
+                        through += usize::from(shift != 0.0);
+                    }
+                }
+            }
+            (all, through)
+        };
+        assert_eq!(touching(&w), (0, 0), "no two particles overlap at the feed, through the boundary either");
+        w.check_breakage_energy(true);
+        let feed = w.ore_product(&spec.sieves_m).unwrap();
+        let m0 = feed.particle_mass_kg;
+        let steps = (spec.grind_s / w.dt).round() as u64;
+        // Contacts through the boundary, seen every 1000 steps.
+        let (mut all, mut through) = (0, 0);
+        for k in (0..steps).step_by(1000) {
+            w.run(1000.min(steps - k)).unwrap();
+            let (a, t) = touching(&w);
+            (all, through) = (all + a, through + t);
+        }
+        let product = w.ore_product(&spec.sieves_m).unwrap();
+        let c = w.breakage_counts().unwrap();
+        let jump = c.max_energy_jump_j.unwrap_or(f64::NAN);
+        eprintln!(
+            "periodic {periodic}: {n_balls} balls, {n_feed} ore particles, {steps} steps: {} breakage events, \
+             {} particles, {all} contacts in samples ({through} through the boundary), largest energy change at breakage \
+             {jump:e} J, fines took {:e} J, passing {:?} -> {:?}",
+            w.breakage_records().len(),
+            w.len(),
+            c.fines_energy_j,
+            feed.passing,
+            product.passing
+        );
+        assert!(w.breakage_records().len() >= 5, "{} breakage events", w.breakage_records().len());
+        assert_eq!(through > 0, periodic, "contacts through the boundary: {through}");
+        let m1 = product.particle_mass_kg + product.fines_mass_kg;
+        assert!((m1 / m0 - 1.0).abs() < 1e-12, "ore mass {m0} -> {m1}");
+        assert!(jump <= 1e-12, "a breakage created {jump:e} J");
+        assert!(product.passing[4] > feed.passing[4]);
+    }
+}

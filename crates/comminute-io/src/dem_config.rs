@@ -28,7 +28,8 @@
 //!
 //! `periodic = true` in `[mill]` takes the end plates away and makes the analytic drum a slice
 //! `length_m` long of an endless mill, repeated along its axis (no end-wall effects; not with
-//! `drum_stl` or `[ore]`).
+//! `drum_stl`). With an `[ore]` charge the ore breaks in the slice too: progeny born at one end
+//! of the slice meet the particles at the other through the boundary.
 //!
 //! A mill with an ore charge that breaks in the DEM (batch grinding; the `[ore]` keys are in
 //! [`crate::ore_config`], see `examples/dem-ore-mill.toml`):
@@ -365,9 +366,6 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
             }
         }
         if let Some(ore) = raw.ore {
-            if m.periodic {
-                return Err(key_err(path, "mill.periodic", "an ore mill has end plates in this version"));
-            }
             return Ok(DemConfig::OreMill(m, Box::new(ore)));
         }
         return Ok(DemConfig::Mill(m));

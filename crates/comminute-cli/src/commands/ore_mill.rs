@@ -226,6 +226,7 @@ pub fn execute_ore_mill(
     let sum = json!({
         "command": "dem run (ore mill)",
         "n_balls": r.n_balls,
+        "periodic": spec.mill.periodic,
         "n_feed_particles": r.n_feed_particles,
         "ore_mass_kg": r.ore_mass_kg,
         "dt_s": r.dt_s,
