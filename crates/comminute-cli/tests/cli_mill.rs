@@ -389,6 +389,28 @@ fn dem_mill_runs_on_the_reference_stl_drum() {
     std::fs::write(&cfg, text.replace("1.0", "1000.0")).unwrap();
     let e = fails(&["dem", "run", cfg.to_str().unwrap()]);
     assert!(e.contains("scale"), "{e}");
+
+    // An ore mill on the STL drum: the summary counts the mesh, the snapshots draw it.
+    let ore = "version = 1\n[mill]\ndrum_stl = \"meshes/drum.stl\"\n[ore]\nmaterial = \"copper_ore\"\n\
+        king_alpha = 0.8\nfeed_sizes_mm = [12.0]\nfeed_mass_fractions = [1.0]\npowder_filling = 0.3\n\
+        cutoff_mm = 4.0\ngrind_s = 0.002\nsample_every_s = 0.001\n";
+    std::fs::write(&cfg, ore).unwrap();
+    let ore_out = dir.path().join("ore");
+    let s = ok_json(&[
+        "dem",
+        "run",
+        cfg.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        ore_out.to_str().unwrap(),
+        "--vtk-every-s",
+        "1",
+    ]);
+    assert_eq!(s["drum_stl_triangles"], 1104);
+    assert_eq!(s["n_balls"], 467);
+    assert!(s["n_feed_particles"].as_u64().unwrap() > 100);
+    let drum = std::fs::read_to_string(ore_out.join("vtk/drum_00000.vtu")).unwrap();
+    assert!(drum.contains("NumberOfCells=\"1104\""), "{}", &drum[..300]);
 }
 
 #[test]

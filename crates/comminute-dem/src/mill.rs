@@ -569,7 +569,7 @@ impl MillSpec {
     /// How far inside the shell radius `diameter_m / 2` the balls are inserted (m): the lifter
     /// height of the analytic liner, or for a mesh drum `diameter_m / 2` less its inner radius
     /// ([`mesh_inner_radius_m`]), at least 0.
-    fn insertion_inset_m(&self) -> f64 {
+    pub(crate) fn insertion_inset_m(&self) -> f64 {
         match &self.drum_mesh {
             None => self.liner.lifter_height_m(),
             Some(mesh) => (0.5 * self.diameter_m - mesh_inner_radius_m(mesh, self.length_m)).max(0.0),

@@ -12,7 +12,9 @@
 //!
 //! The drum is the analytic one, with end plates or periodic along its axis
 //! ([`MillSpec::periodic`]: the ore is placed clear of the balls' nearest images too, and the
-//! breakage rules see the partners through the slice's boundary).
+//! breakage rules see the partners through the slice's boundary), or a triangle mesh
+//! ([`MillSpec::drum_mesh`]: the ore is placed inside the mesh's inner radius less a ball
+//! radius). Every feed site is also kept clear of the walls.
 //!
 //! The energy split between ore and steel follows the compliances of the contact materials:
 //! when the moduli are softened for speed (as the CT13 steel's 10 GPa shear modulus is), keep
@@ -29,6 +31,7 @@ use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
 use crate::mill::MillSpec;
 use crate::neighbor::periodic_shift;
+use crate::walls::WallContacts;
 use crate::world::World;
 
 /// The ore charge of a mill.
@@ -250,12 +253,19 @@ impl OreMillSpec {
             )));
         }
         feed.sort_by(|a, b| b.total_cmp(a));
-        // A lattice over the shell's interior (lifters kept clear by one ball radius), minus the
-        // sites that would touch a ball: the lowest free sites are filled first, so the ore
-        // starts in the ball bed's voids and above it.
+        // A lattice over the shell's interior (analytic lifters kept clear by one ball radius, a
+        // mesh drum's liner by its inner radius and one ball radius), minus the sites that would
+        // touch a ball or a wall: the lowest free sites are filled first, so the ore starts in the
+        // ball bed's voids and above it.
         let d_max = feed[0];
-        let r_in = 0.5 * m.diameter_m - r_ball - 0.5 * d_max;
+        let inset = if m.drum_mesh.is_some() { m.insertion_inset_m() } else { 0.0 };
+        let r_in = 0.5 * m.diameter_m - inset - r_ball - 0.5 * d_max;
         let clear = r_ball + 0.5 * d_max + 0.02 * d_max;
+        let mut walls = WallContacts::default();
+        let mut clear_of_walls = |p: DVec3| {
+            w.wall_contacts_at(p, 0.5 * d_max * 1.02, &mut walls);
+            walls.is_empty()
+        };
         // In a periodic drum a ball near one end of the slice is near a site at the other.
         let period = w.period_y();
         let apart = |b: DVec3, p: DVec3| {
@@ -268,6 +278,7 @@ impl OreMillSpec {
         let sites: Vec<DVec3> = crate::mill::insertion_lattice(r_in, m.length_m, d_max)
             .into_iter()
             .filter(|p| w.pos[..n_balls].iter().all(|b| apart(*b, *p)))
+            .filter(|p| clear_of_walls(*p))
             .collect();
         if sites.len() < feed.len() {
             return Err(DemError::Insertion(format!(

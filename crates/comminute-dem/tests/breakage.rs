@@ -588,3 +588,74 @@ fn ore_mills_closed_and_periodic_grind_with_exact_mass_and_no_energy_created_at_
         assert!(product.passing[4] > feed.passing[4]);
     }
 }
+
+/// A closed cylinder of `n` facets, radius `r` and length `l` along +y from the origin (shell
+/// and two end caps), as an STL drum would be.
+fn closed_cylinder(r: f64, l: f64, n: usize) -> comminute_dem::mesh::TriMesh {
+    let at = |k: usize, y: f64| {
+        let a = std::f64::consts::TAU * k as f64 / n as f64;
+        DVec3::new(r * a.cos(), y, r * a.sin())
+    };
+    let mut tris = Vec::new();
+    for k in 0..n {
+        let (a0, a1, b0, b1) = (at(k, 0.0), at(k, l), at(k + 1, 0.0), at(k + 1, l));
+        tris.extend([[a0, b0, b1], [a0, b1, a1], [DVec3::ZERO, b0, a0], [DVec3::new(0.0, l, 0.0), a1, b1]]);
+    }
+    comminute_dem::mesh::TriMesh::from_triangles(&tris).unwrap()
+}
+
+/// A batch grind in the small mill with a triangle-mesh drum (a closed 48-facet cylinder in
+/// place of the analytic shell, lifters and end plates): the ore is placed inside the mesh,
+/// breaks with exact mass and no energy created at any event, grinds finer, and every particle
+/// stays inside the drum.
+#[test]
+fn an_ore_mill_with_a_mesh_drum_grinds_with_exact_mass_inside_the_mesh() {
+    let mut spec = small_ore_mill(0.06);
+    spec.mill.drum_mesh = Some(closed_cylinder(0.075, 0.06, 48));
+    spec.charge.ore.criterion = BreakageCriterion::SpecificEnergy { threshold_j_kg: 0.3 };
+    spec.charge.powder_filling = 0.3;
+    let (mut w, n_balls, n_feed) = spec.build().unwrap();
+    assert!(!w.meshes.is_empty());
+    // The smallest gap between a particle and the facets (each facet's plane at the facet's
+    // inner radius from the axis, along its middle's normal) and the end caps.
+    let r_in = 0.075 * (std::f64::consts::PI / 48.0).cos();
+    let inside = |w: &World| {
+        (0..w.len())
+            .map(|i| {
+                let (p, r) = (w.pos[i], w.radius[i]);
+                let out = (0..48)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * (k as f64 + 0.5) / 48.0;
+                        p.x * a.cos() + p.z * a.sin()
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max);
+                (r_in - out - r).min(p.y - r).min(0.06 - p.y - r)
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!(inside(&w) > 0.0, "the feed lies inside the mesh: {:e}", inside(&w));
+    w.check_breakage_energy(true);
+    let feed = w.ore_product(&spec.sieves_m).unwrap();
+    let steps = (spec.grind_s / w.dt).round() as u64;
+    w.run(steps).unwrap();
+    let product = w.ore_product(&spec.sieves_m).unwrap();
+    let c = w.breakage_counts().unwrap();
+    let jump = c.max_energy_jump_j.unwrap_or(f64::NAN);
+    let gap = inside(&w);
+    eprintln!(
+        "{n_balls} balls, {n_feed} ore particles, {steps} steps: {} breakage events, {} particles, deepest \
+         wall overlap {:e} m, largest energy change at breakage {jump:e} J, passing {:?} -> {:?}",
+        w.breakage_records().len(),
+        w.len(),
+        -gap,
+        feed.passing,
+        product.passing
+    );
+    assert!(w.breakage_records().len() >= 5, "{} breakage events", w.breakage_records().len());
+    // Inside the drum: no deeper into a facet than a contact's overlap (0.1 mm here).
+    assert!(gap > -1e-4, "a particle {:e} m into the mesh", -gap);
+    let m1 = product.particle_mass_kg + product.fines_mass_kg;
+    assert!((m1 / feed.particle_mass_kg - 1.0).abs() < 1e-12, "ore mass {} -> {m1}", feed.particle_mass_kg);
+    assert!(jump <= 1e-12, "a breakage created {jump:e} J");
+    assert!(product.passing[4] > feed.passing[4]);
+}

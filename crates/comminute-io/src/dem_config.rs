@@ -17,7 +17,8 @@
 //! ```
 //!
 //! or an STL drum in place of the analytic shell and lifters (`drum_stl`, relative to the config
-//! file; axis +y through the origin, end plates at `y = 0` and `y = length_m`; no liner keys):
+//! file; axis +y through the origin, end plates at `y = 0` and `y = length_m`; no liner keys;
+//! with or without an `[ore]` charge):
 //!
 //! ```toml
 //! version = 1
@@ -356,9 +357,6 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
                     &format!("mill.{k}"),
                     "an STL drum (drum_stl) has its own shell and lifters: leave out the liner keys",
                 ));
-            }
-            if raw.ore.is_some() {
-                return Err(key_err(path, "mill.drum_stl", "an ore mill runs the analytic drum in this version"));
             }
             if !stl.is_absolute() {
                 let base = path.parent().map(Path::to_path_buf).unwrap_or_default();

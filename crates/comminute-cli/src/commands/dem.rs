@@ -263,6 +263,20 @@ fn liner(a: &MillArgs) -> Result<Liner> {
     })
 }
 
+/// The drum of a world as a VTK file's text, in the lab frame: its analytic walls (none for an
+/// STL drum) and the meshes, at the drum's angle; `None` without a drum.
+pub(crate) fn drum_vtu(w: &comminute_dem::world::World) -> Option<String> {
+    let d = w.drum.as_ref()?;
+    let (mut v, mut t) = d.drum.triangulate(d.theta, 96);
+    for m in &w.meshes {
+        let (mv, mt) = m.lab_triangles(d.theta, w.time);
+        let base = v.len() as u32;
+        v.extend(mv);
+        t.extend(mt.iter().map(|tri| tri.map(|i| i + base)));
+    }
+    Some(comminute_io::vtk::triangles_vtu(&v, &t))
+}
+
 /// Reads an STL drum (`scale` m per unit) for [`MillSpec::drum_mesh`].
 fn read_drum_stl(path: &Path, scale: f64) -> Result<TriMesh> {
     let bytes = std::fs::read(path).with_context(|| format!("reading the drum STL {}", path.display()))?;
@@ -481,16 +495,8 @@ pub fn execute_mill(
                         .map_err(|e| comminute_dem::DemError::Observer(e.to_string()))
                 };
                 write(format!("particles_{k:05}.vtu"), &text)?;
-                if let Some(d) = &w.drum {
-                    // The analytic walls (none for an STL drum) and the meshes, in the lab frame.
-                    let (mut v, mut t) = d.drum.triangulate(d.theta, 96);
-                    for m in &w.meshes {
-                        let (mv, mt) = m.lab_triangles(d.theta, w.time);
-                        let base = v.len() as u32;
-                        v.extend(mv);
-                        t.extend(mt.iter().map(|tri| tri.map(|i| i + base)));
-                    }
-                    write(format!("drum_{k:05}.vtu"), &comminute_io::vtk::triangles_vtu(&v, &t))?;
+                if let Some(text) = drum_vtu(w) {
+                    write(format!("drum_{k:05}.vtu"), &text)?;
                 }
                 k += 1;
                 Ok(())
@@ -645,6 +651,10 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
         DemConfig::OreMill(m, ore) => {
             let mut spec = crate::commands::simulate::mill_spec(&m);
             spec.threads = mill_threads(a.threads);
+            if let Some(p) = &m.drum_stl {
+                // Resolved against the config file's folder by the parser.
+                spec.drum_mesh = Some(read_drum_stl(p, m.stl_scale_m_per_unit)?);
+            }
             let user = match &global.materials {
                 Some(p) => comminute_io::material_toml::read_materials(p)?,
                 None => Vec::new(),

@@ -161,9 +161,8 @@ fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()>
         &[("id", &id), ("diameter_mm", &d_mm), ("damage", &damage)],
     );
     comminute_io::vtk::write_vtu(&dir.join(format!("particles_{k:05}.vtu")), &text)?;
-    if let Some(d) = &w.drum {
-        let (v, t) = d.drum.triangulate(d.theta, 96);
-        comminute_io::vtk::write_vtu(&dir.join(format!("drum_{k:05}.vtu")), &comminute_io::vtk::triangles_vtu(&v, &t))?;
+    if let Some(text) = crate::commands::dem::drum_vtu(w) {
+        comminute_io::vtk::write_vtu(&dir.join(format!("drum_{k:05}.vtu")), &text)?;
     }
     Ok(())
 }
@@ -227,6 +226,7 @@ pub fn execute_ore_mill(
         "command": "dem run (ore mill)",
         "n_balls": r.n_balls,
         "periodic": spec.mill.periodic,
+        "drum_stl_triangles": spec.mill.drum_mesh.as_ref().map(|m| m.len()),
         "n_feed_particles": r.n_feed_particles,
         "ore_mass_kg": r.ore_mass_kg,
         "dt_s": r.dt_s,
