@@ -517,6 +517,54 @@ fn dem_run_resumes_a_scene_exactly_from_its_checkpoint() {
     assert!(err.contains("not a checkpoint"), "{err}");
 }
 
+/// Ore particles fired at 30 m/s onto a steel plate break in a scene: each breaking one took its
+/// compliance share of its kinetic energy (E = 60 / 210 GPa, nu = 0.25 / 0.3: 0.78), the mass
+/// is kept in particles and fines, and the run resumes from a checkpoint onto the same events.
+#[test]
+fn dem_run_scene_with_breakage_impact_example() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("impact");
+    let v = ok_json(&["dem", "run", "examples/dem-impact-breakage.toml", "--out", out.to_str().unwrap()]);
+    let b = &v["breakage"];
+    assert_eq!(b["impacts"], 3, "{b}");
+    let events = b["events"].as_u64().unwrap();
+    assert!(events >= 1, "{b}");
+    let c = |e: f64, nu: f64| (1.0 - nu * nu) / e;
+    let share = c(60e9, 0.25) / (c(60e9, 0.25) + c(210e9, 0.3));
+    let expected = share * 0.5 * 30.0 * 30.0;
+    for e in b["specific_energies_j_kg"].as_array().unwrap() {
+        let e = e.as_f64().unwrap();
+        // The particles also fall 0.5 mm onto the plate (+0.02 %).
+        assert!((e / expected - 1.0).abs() < 0.005, "E_k {e} J/kg against {expected}");
+    }
+    let mass: f64 = [0.010f64, 0.016, 0.025].iter().map(|d| 2800.0 * std::f64::consts::PI / 6.0 * d.powi(3)).sum();
+    assert!((b["breakable_mass_kg"].as_f64().unwrap() / mass - 1.0).abs() < 1e-12);
+    let csv = std::fs::read_to_string(out.join("breakage.csv")).unwrap();
+    assert_eq!(csv.lines().count() as u64, events + 1, "{csv}");
+    let product = std::fs::read_to_string(out.join("product.csv")).unwrap();
+    assert_eq!(product.lines().count(), 3, "{product}");
+    assert!(product.lines().nth(1).unwrap().starts_with("0,"), "{product}");
+    // 60 us (the smaller particles break, the largest still loads) and 60 us more, against 120 us.
+    // (A time step that divides both durations: whole steps cover each run.)
+    let text = std::fs::read_to_string(examples().join("dem-impact-breakage.toml")).unwrap();
+    let text = text.replace("duration_s = 0.002\n", "duration_s = 0.002\ndt_s = 2e-7\n");
+    assert!(text.contains("dt_s = 2e-7"));
+    let half = dir.path().join("half.toml");
+    std::fs::write(&half, text.replace("duration_s = 0.002", "duration_s = 6e-5")).unwrap();
+    let full = dir.path().join("full.toml");
+    std::fs::write(&full, text.replace("duration_s = 0.002", "duration_s = 1.2e-4")).unwrap();
+    let ck = dir.path().join("state.json");
+    let whole = ok_json(&["dem", "run", full.to_str().unwrap()]);
+    assert_eq!(whole["steps"], 600);
+    let first = ok_json(&["dem", "run", half.to_str().unwrap(), "--checkpoint", ck.to_str().unwrap()]);
+    let resumed = ok_json(&["dem", "run", half.to_str().unwrap(), "--resume", ck.to_str().unwrap()]);
+    assert!(first["breakage"]["events"].as_u64().unwrap() >= 1);
+    assert_eq!(whole["particles"], resumed["particles"], "the same final state, bit for bit");
+    assert_eq!(whole["breakage"]["specific_energies_j_kg"], resumed["breakage"]["specific_energies_j_kg"]);
+    assert_eq!(whole["breakage"]["passing_end"], resumed["breakage"]["passing_end"]);
+    assert_eq!(resumed["breakage"]["passing_start"], first["breakage"]["passing_end"]);
+}
+
 #[test]
 fn dem_run_drop_weight_example_with_two_materials() {
     // The 50 mm steel ball falls 0.2 m onto the ore particle: it arrives at sqrt(2 g h) and the

@@ -1,13 +1,50 @@
 //! Free-form scenes: listed particles with positions and velocities, planes, one particle
 //! material and one wall material, run for a given time (verification cases such as a two-ball
 //! collision or a ball dropped on a plane, and later drop-weight tests).
+//!
+//! The particles of chosen materials may break ([`SceneBreakage`], the model of
+//! [`crate::breakage`]): single-particle impact tests against a plate, particles crushed in a
+//! bed by a moving plane, or any other arrangement. Each breakable material takes its contacts'
+//! loading work in the share of its compliance against its partner's material (or the walls').
+//!
+//! ```
+//! use comminute_breakage::t10::TavaresT10;
+//! use comminute_core::material::builtin_material;
+//! use comminute_dem::breakage::{BreakageCriterion, OreSpec, T10Model};
+//! use comminute_dem::contact::ElasticMaterial;
+//! use comminute_dem::scene::{SceneBreakage, run_scene};
+//! use comminute_dem::walls::Plane;
+//! use glam::DVec3;
+//!
+//! // A 10 mm ore particle fired at 20 m/s onto a steel plate.
+//! let ore = builtin_material("copper_ore").unwrap();
+//! let t10 = T10Model::Tavares(TavaresT10 { a_pct: ore.t10_a_pct, b_prime: ore.t10_b_prime });
+//! let mut spec = comminute_dem::scene::SceneSpec::single(0.005, DVec3::new(0.0, 0.0, 0.0055), DVec3::new(0.0, 0.0, -20.0));
+//! spec.particle_material = ElasticMaterial { young_pa: 60e9, poisson: 0.25, density_kg_m3: 2800.0 };
+//! spec.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
+//! spec.breakage = Some(SceneBreakage {
+//!     ore: OreSpec { material: ore, t10, alpha: 0.8, criterion: BreakageCriterion::SpecificEnergy { threshold_j_kg: 50.0 } },
+//!     materials: vec![0],
+//!     cutoff_diameter_m: 1.5e-3,
+//!     classes_per_octave: 4,
+//!     placement_tries: 10,
+//!     seed: 1,
+//!     sieves_m: vec![2e-3, 4e-3, 8e-3],
+//! });
+//! spec.duration_s = 2e-4;
+//! let r = run_scene(&spec, &mut |_| {}).unwrap();
+//! let b = r.breakage.unwrap();
+//! assert_eq!(b.records.len(), 1);
+//! assert!(b.product_end.passing[2] > b.product_start.passing[2]);
+//! ```
 
 use std::time::Instant;
 
 use glam::DVec3;
 use serde::Serialize;
 
-use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, rayleigh_time};
+use crate::breakage::{BreakageCounts, BreakageRecord, BreakageSpec, OreProduct, OreSpec, T10Energy};
+use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, compliance_share, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::events::CollisionEvent;
 use crate::spectrum::{Spectrum, SpectrumOptions};
@@ -47,6 +84,42 @@ pub struct PairOverride {
 
 /// The walls, as the second member of a [`PairOverride`].
 pub const WALL: u32 = u32::MAX;
+
+/// The particles of a scene that break (see [`crate::breakage`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SceneBreakage {
+    /// How they break: fracture energies (M-9 .. M-12), damage (M-14), t10 and King's alpha;
+    /// the density is each breakable material's own.
+    pub ore: OreSpec,
+    /// The materials whose particles break (indices as [`ParticleSpec::material`]).
+    pub materials: Vec<u32>,
+    /// Progeny finer than this are tallied as fines (m).
+    pub cutoff_diameter_m: f64,
+    /// Progeny size classes per factor of 2.
+    pub classes_per_octave: usize,
+    /// Placement tries per progeny.
+    pub placement_tries: usize,
+    /// Seed of the strengths and progeny.
+    pub seed: u64,
+    /// Sieves of the reported products (m, increasing).
+    pub sieves_m: Vec<f64>,
+}
+
+/// What the breakage of a scene gave.
+#[derive(Debug, Clone, Serialize)]
+pub struct SceneBreakageResult {
+    /// Every breakage event, in order.
+    pub records: Vec<BreakageRecord>,
+    /// The model's counters.
+    pub counts: BreakageCounts,
+    /// Time of `product_start` (s): 0, or the checkpoint's time for a resumed run.
+    pub time_start_s: f64,
+    /// Size distribution of the breakable particles at the start of the run (a resumed run:
+    /// at the checkpoint).
+    pub product_start: OreProduct,
+    /// The same at the end (the particles and the fines tally).
+    pub product_end: OreProduct,
+}
 
 /// A free-form scene.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -92,6 +165,8 @@ pub struct SceneSpec {
     /// The largest overlap before a step fails, as a fraction of the smaller radius (see
     /// [`World::max_overlap_fraction`]).
     pub max_overlap_fraction: f64,
+    /// Particles that break, if any.
+    pub breakage: Option<SceneBreakage>,
 }
 
 /// What a scene run gives.
@@ -123,6 +198,8 @@ pub struct SceneResult {
     pub omega_rad_s: Vec<DVec3>,
     /// Spectrum of the events that ended in the window.
     pub spectrum: Spectrum,
+    /// Breakage events and products, for a scene with [`SceneSpec::breakage`].
+    pub breakage: Option<SceneBreakageResult>,
     /// All collision events of the run.
     #[serde(skip)]
     pub events: Vec<CollisionEvent>,
@@ -179,7 +256,15 @@ impl SceneSpec {
                     .iter()
                     .map(|p| rayleigh_time(p.radius_m, &mats[p.material as usize]))
                     .fold(f64::INFINITY, f64::min);
-                self.dt_fraction * t_r
+                // Progeny down to the cut-off size are simulated.
+                let t_progeny = self.breakage.as_ref().map_or(f64::INFINITY, |b| {
+                    b.materials
+                        .iter()
+                        .filter_map(|&m| mats.get(m as usize))
+                        .map(|m| rayleigh_time(0.5 * b.cutoff_diameter_m, m))
+                        .fold(f64::INFINITY, f64::min)
+                });
+                self.dt_fraction * t_r.min(t_progeny)
             }
         };
         let mut w = World::new(dt, bb, bw);
@@ -220,7 +305,95 @@ impl SceneSpec {
             }
         }
         w.planes = self.planes.clone();
+        if let Some(b) = &self.breakage {
+            w.enable_breakage(b.spec(&mats, &self.wall_material)?)?;
+        }
         Ok(w)
+    }
+
+    /// One particle of radius `radius_m` (material 0, CT13 steel) at `position_m` moving at
+    /// `velocity_m_s`, no walls, gravity -9.81 m/s2 along z, Hertz-Mindlin with the published
+    /// steel-ball set's restitution 0.35 and friction 0.34 / 0.28 (EDEM rolling), 20 % of the
+    /// Rayleigh time, 1 ms: a starting point to edit.
+    pub fn single(radius_m: f64, position_m: DVec3, velocity_m_s: DVec3) -> Self {
+        let steel = ElasticMaterial::ct13_steel();
+        Self {
+            particles: vec![ParticleSpec { position_m, velocity_m_s, omega_rad_s: DVec3::ZERO, radius_m, material: 0 }],
+            planes: Vec::new(),
+            particle_material: steel,
+            wall_material: steel,
+            other_materials: Vec::new(),
+            pair_overrides: Vec::new(),
+            restitution: 0.35,
+            mu_s: 0.34,
+            mu_r: 0.28,
+            normal: NormalModel::HertzMindlin,
+            rolling: RollingModel::Edem,
+            clip_normal: false,
+            gravity: DVec3::new(0.0, 0.0, -9.81),
+            dt_s: None,
+            dt_fraction: 0.2,
+            duration_s: 1e-3,
+            measure_from_s: 0.0,
+            cutoff_j: 1e-4,
+            threads: 1,
+            max_overlap_fraction: crate::world::DEFAULT_MAX_OVERLAP_FRACTION,
+            breakage: None,
+        }
+    }
+}
+
+impl SceneBreakage {
+    /// The world's breakage settings for the scene materials `mats` (index order) and the wall
+    /// material: the breakable materials take `ore` with their own density; each material's
+    /// share of a contact's loading work is its compliance share against the partner's
+    /// ([`compliance_share`]).
+    pub fn spec(&self, mats: &[ElasticMaterial], wall: &ElasticMaterial) -> Result<BreakageSpec> {
+        let n = mats.len();
+        let bad = |m: String| DemError::Invalid(comminute_core::CoreError::InsufficientData(m));
+        if self.materials.is_empty() {
+            return Err(bad("scene breakage names no breakable material".into()));
+        }
+        for (k, &m) in self.materials.iter().enumerate() {
+            if m as usize >= n {
+                return Err(bad(format!("breakable material {m} is beyond the scene's {n} materials")));
+            }
+            if self.materials[..k].contains(&m) {
+                return Err(bad(format!("breakable material {m} is listed twice")));
+            }
+        }
+        if self.sieves_m.is_empty() || self.sieves_m.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(bad("the scene's product sieves must be given in strictly increasing order".into()));
+        }
+        for &x in &self.sieves_m {
+            comminute_core::error::positive("sieve size (m)", x)?;
+        }
+        let ores = (0..n)
+            .map(|m| {
+                self.materials.contains(&(m as u32)).then(|| {
+                    let mut o = self.ore.clone();
+                    o.material.density_kg_m3 = mats[m].density_kg_m3;
+                    o
+                })
+            })
+            .collect();
+        let mut share = vec![vec![0.5; n]; n];
+        for i in 0..n {
+            for j in i + 1..n {
+                share[i][j] = compliance_share(&mats[i], &mats[j]);
+                share[j][i] = 1.0 - share[i][j];
+            }
+        }
+        Ok(BreakageSpec {
+            ores,
+            share,
+            wall_share: mats.iter().map(|m| compliance_share(m, wall)).collect(),
+            cutoff_diameter_m: self.cutoff_diameter_m,
+            classes_per_octave: self.classes_per_octave,
+            placement_tries: self.placement_tries,
+            seed: self.seed,
+            t10_energy: T10Energy::Received,
+        })
     }
 }
 
@@ -243,6 +416,12 @@ pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn
         None => spec.build()?,
     };
     let t_begin = w.time;
+    let sieves = spec.breakage.as_ref().map(|b| b.sieves_m.as_slice());
+    let product_start = match sieves {
+        Some(x) if w.breakage_counts().is_some() => Some(w.ore_product(x)?),
+        Some(_) => return Err(DemError::Insertion("the scene breaks, but its checkpoint has no breakage".into())),
+        None => None,
+    };
     // Whole steps covering the duration (a duration that is a whole number of steps up to
     // rounding gives exactly that number).
     let steps = (spec.duration_s / w.dt * (1.0 - 1e-12)).ceil() as u64;
@@ -263,6 +442,16 @@ pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn
     opts.cutoff_j = spec.cutoff_j;
     let spectrum = Spectrum::from_events(&events, &opts)?;
     let tot = w.totals;
+    let breakage = match (product_start, sieves) {
+        (Some(product_start), Some(x)) => Some(SceneBreakageResult {
+            records: w.breakage_records().to_vec(),
+            counts: w.breakage_counts().unwrap_or_default(),
+            time_start_s: t_begin,
+            product_start,
+            product_end: w.ore_product(x)?,
+        }),
+        _ => None,
+    };
     Ok(SceneResult {
         dt_s: w.dt,
         steps: w.steps,
@@ -277,6 +466,7 @@ pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn
         velocities_m_s: w.vel.clone(),
         omega_rad_s: w.omega.clone(),
         spectrum,
+        breakage,
         events,
         world: w,
     })
@@ -285,6 +475,7 @@ pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::breakage::T10Model;
 
     fn two_balls(v: f64, e: f64) -> SceneSpec {
         let r = 0.0125;
@@ -324,6 +515,7 @@ mod tests {
             cutoff_j: 1e-9,
             threads: 1,
             max_overlap_fraction: crate::world::DEFAULT_MAX_OVERLAP_FRACTION,
+            breakage: None,
         }
     }
 
@@ -359,6 +551,81 @@ mod tests {
         s.particles[1].material = 1;
         s.pair_overrides.push(PairOverride { a: 3, b: WALL, restitution: 0.5, mu_s: 0.0, mu_r: 0.0 });
         assert!(s.build().is_err());
+    }
+
+    /// A 10 mm ore particle (E = 60 GPa) fired head-on at `v` m/s onto a fixed CT13-steel plate,
+    /// no gravity, breaking at a specific energy of 40 J/kg.
+    fn impact(v: f64) -> SceneSpec {
+        use comminute_breakage::t10::TavaresT10;
+        use comminute_core::material::builtin_material;
+        let ore = builtin_material("copper_ore").unwrap();
+        let t10 = T10Model::Tavares(TavaresT10 { a_pct: ore.t10_a_pct, b_prime: ore.t10_b_prime });
+        let mut s = SceneSpec::single(0.005, DVec3::new(0.0, 0.0, 0.0052), DVec3::new(0.0, 0.0, -v));
+        s.particle_material = ElasticMaterial { young_pa: 60e9, poisson: 0.25, density_kg_m3: 2800.0 };
+        s.gravity = DVec3::ZERO;
+        s.mu_s = 0.0;
+        s.mu_r = 0.0;
+        s.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
+        s.breakage = Some(SceneBreakage {
+            ore: OreSpec {
+                material: ore,
+                t10,
+                alpha: 0.8,
+                criterion: crate::breakage::BreakageCriterion::SpecificEnergy { threshold_j_kg: 40.0 },
+            },
+            materials: vec![0],
+            cutoff_diameter_m: 1.5e-3,
+            classes_per_octave: 4,
+            placement_tries: 10,
+            seed: 3,
+            sieves_m: vec![2e-3, 4e-3, 8e-3, 10e-3],
+        });
+        s.duration_s = 3e-4;
+        s
+    }
+
+    /// Head-on onto a fixed plate, the normal force's work over the loading is all of the
+    /// particle's kinetic energy (it stops at the deepest overlap): the particle receives its
+    /// compliance share of it, `E_k = C_ore / (C_ore + C_steel) v^2 / 2`. Below the threshold
+    /// nothing breaks; above it the one event has that energy and the mass is kept.
+    #[test]
+    fn an_impact_on_a_plate_breaks_with_the_compliance_share_of_the_kinetic_energy() {
+        let share = compliance_share(
+            &ElasticMaterial { young_pa: 60e9, poisson: 0.25, density_kg_m3: 2800.0 },
+            &ElasticMaterial::ct13_steel(),
+        );
+        let threshold_v = (2.0 * 40.0 / share).sqrt();
+        let slow = run_scene(&impact(0.9 * threshold_v), &mut |_| {}).unwrap();
+        let b = slow.breakage.unwrap();
+        assert!(b.records.is_empty(), "{:?}", b.records);
+        assert_eq!(b.counts.impacts, 1);
+        for v in [1.2 * threshold_v, 2.0 * threshold_v] {
+            let r = run_scene(&impact(v), &mut |_| {}).unwrap();
+            let b = r.breakage.unwrap();
+            assert_eq!(b.records.len(), 1, "v = {v}");
+            let expected = share * 0.5 * v * v;
+            let got = b.records[0].specific_energy_j_kg;
+            eprintln!("v = {v:.2} m/s: E_k {got:.3} J/kg, expected {expected:.3}; {} progeny", b.records[0].n_progeny);
+            assert!((got / expected - 1.0).abs() < 0.01, "E_k {got} against {expected}");
+            let m0 = b.product_start.particle_mass_kg + b.product_start.fines_mass_kg;
+            let m1 = b.product_end.particle_mass_kg + b.product_end.fines_mass_kg;
+            assert!((m1 / m0 - 1.0).abs() < 1e-12);
+            assert!(b.product_end.passing[2] > b.product_start.passing[2]);
+            assert_eq!(b.product_start.passing, vec![0.0, 0.0, 0.0, 1.0]);
+        }
+    }
+
+    #[test]
+    fn scene_breakage_settings_are_checked() {
+        let mut s = impact(10.0);
+        let b = s.breakage.as_mut().unwrap();
+        b.materials = vec![1];
+        assert!(s.build().unwrap_err().to_string().contains("beyond"));
+        s.breakage.as_mut().unwrap().materials = vec![0, 0];
+        assert!(s.build().unwrap_err().to_string().contains("twice"));
+        s.breakage.as_mut().unwrap().materials = vec![0];
+        s.breakage.as_mut().unwrap().sieves_m = vec![4e-3, 2e-3];
+        assert!(s.build().unwrap_err().to_string().contains("increasing"));
     }
 
     #[test]

@@ -80,7 +80,7 @@
 use std::path::Path;
 
 use comminute_dem::contact::{ElasticMaterial, NormalModel, RollingModel};
-use comminute_dem::scene::{ParticleSpec, SceneSpec};
+use comminute_dem::scene::{ParticleSpec, SceneBreakage, SceneSpec};
 use comminute_dem::walls::Plane;
 use glam::DVec3;
 use serde::Deserialize;
@@ -266,6 +266,122 @@ pub struct ParticleToml {
     pub omega_rad_s: [f64; 3],
 }
 
+/// `[breakage]` of a scene: the particles of the listed materials break (the model of
+/// [`comminute_dem::breakage`]; the material keys are those of a mill's `[ore]`,
+/// [`crate::ore_config`]).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneBreakageToml {
+    /// The scene materials that break (`"particle"` or `[[material]]` names; default
+    /// `["particle"]`).
+    pub materials: Option<Vec<String>>,
+    /// Breakage material name (fracture energies, damage, t10, alpha).
+    pub material: String,
+    /// A material TOML file defining it (relative to the config file).
+    pub material_file: Option<std::path::PathBuf>,
+    /// t10 model.
+    #[serde(default)]
+    pub t10: crate::ore_config::T10Toml,
+    /// JK A, b with `t10 = "jk"`.
+    pub jk: Option<crate::dwt_config::JkToml>,
+    /// King's alpha.
+    pub king_alpha: Option<f64>,
+    /// Factor on the material's E_inf.
+    pub fracture_energy_scale: Option<f64>,
+    /// Breakage criterion.
+    #[serde(default)]
+    pub criterion: crate::dwt_config::CriterionToml,
+    /// Threshold of `criterion = "specific_energy"` (J/kg).
+    pub threshold_j_kg: Option<f64>,
+    /// Progeny cut-off (mm).
+    pub cutoff_mm: f64,
+    /// Progeny classes per octave (default 4).
+    pub classes_per_octave: Option<usize>,
+    /// Placement tries (default 10).
+    pub placement_tries: Option<usize>,
+    /// Seed (default 1).
+    pub seed: Option<u64>,
+    /// Sieves of the reported products (mm; default: a sqrt(2) series from the largest
+    /// breakable particle down to the cut-off).
+    pub sieves_mm: Option<Vec<f64>>,
+}
+
+/// A scene's `[breakage]`, its materials resolved to the scene's indices; the breakage material
+/// is looked up by [`SceneBreakageConfig::resolve`] (it may come from the command's
+/// `--materials`).
+#[derive(Debug, Clone)]
+pub struct SceneBreakageConfig {
+    toml: SceneBreakageToml,
+    materials: Vec<u32>,
+}
+
+impl SceneBreakageConfig {
+    /// The breakage of `scene`; `path` names the config in errors and is the base of a relative
+    /// `material_file`; `user_materials` are searched before the built-in library.
+    pub fn resolve(
+        &self,
+        path: &Path,
+        scene: &SceneSpec,
+        user_materials: &[comminute_core::Material],
+    ) -> Result<SceneBreakage, IoError> {
+        let b = &self.toml;
+        let keys = crate::ore_config::OreModelKeys {
+            material: &b.material,
+            material_file: b.material_file.as_deref(),
+            t10: b.t10,
+            jk: b.jk,
+            king_alpha: b.king_alpha,
+            fracture_energy_scale: b.fracture_energy_scale,
+            criterion: b.criterion,
+            threshold_j_kg: b.threshold_j_kg,
+        };
+        let ore = crate::ore_config::ore_model(path, "breakage", &keys, user_materials)?;
+        let cutoff_m = 1e-3 * crate::dwt_config::positive(path, "breakage.cutoff_mm", b.cutoff_mm)?;
+        let breakable: Vec<f64> =
+            scene.particles.iter().filter(|p| self.materials.contains(&p.material)).map(|p| 2.0 * p.radius_m).collect();
+        let Some(d_max) = breakable.iter().copied().reduce(f64::max) else {
+            return Err(key_err(path, "breakage.materials", "no [[particle]] is of a breakable material"));
+        };
+        let d_min = breakable.iter().copied().fold(f64::INFINITY, f64::min);
+        if cutoff_m >= d_min {
+            return Err(key_err(
+                path,
+                "breakage.cutoff_mm",
+                format!("must lie below the smallest breakable particle ({} mm)", d_min * 1e3),
+            ));
+        }
+        let sieves_m = match &b.sieves_mm {
+            Some(v) => {
+                let v = v
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &x)| {
+                        crate::dwt_config::positive(path, &format!("breakage.sieves_mm[{k}]"), x).map(|x| x * 1e-3)
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                if v.is_empty() || v.windows(2).any(|w| w[0] >= w[1]) {
+                    return Err(key_err(path, "breakage.sieves_mm", "give sieve sizes in strictly increasing order"));
+                }
+                v
+            }
+            None => crate::ore_config::sqrt2_sieves(d_max, cutoff_m),
+        };
+        let classes_per_octave = b.classes_per_octave.unwrap_or(4);
+        if classes_per_octave == 0 {
+            return Err(key_err(path, "breakage.classes_per_octave", "must be at least 1"));
+        }
+        Ok(SceneBreakage {
+            ore,
+            materials: self.materials.clone(),
+            cutoff_diameter_m: cutoff_m,
+            classes_per_octave,
+            placement_tries: b.placement_tries.unwrap_or(10),
+            seed: b.seed.unwrap_or(1),
+            sieves_m,
+        })
+    }
+}
+
 /// `[[plane]]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -297,6 +413,7 @@ struct DemToml {
     particle: Vec<ParticleToml>,
     #[serde(default)]
     plane: Vec<PlaneToml>,
+    breakage: Option<SceneBreakageToml>,
 }
 
 /// A validated `dem run` configuration.
@@ -308,8 +425,9 @@ pub enum DemConfig {
     /// (see [`crate::ore_config`]; the ore's spec needs the mill's, so it is built by the caller
     /// with [`crate::ore_config::ore_mill_spec`]).
     OreMill(MillToml, Box<crate::ore_config::OreMillToml>),
-    /// A free-form scene.
-    Scene(SceneSpec),
+    /// A free-form scene, and its `[breakage]` if it has one (its breakage material is looked
+    /// up by the caller, [`SceneBreakageConfig::resolve`]).
+    Scene(Box<SceneSpec>, Option<Box<SceneBreakageConfig>>),
 }
 
 fn v3(a: [f64; 3]) -> DVec3 {
@@ -328,6 +446,9 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
     if let Some(m) = raw.mill {
         if raw.run.is_some() || !raw.particle.is_empty() || !raw.plane.is_empty() {
             return Err(key_err(path, "mill", "a mill configuration has no [run], [[particle]] or [[plane]] tables"));
+        }
+        if raw.breakage.is_some() {
+            return Err(key_err(path, "breakage", "is for scenes: a mill's ore charge is its [ore] table"));
         }
         m.validate(path, "mill")?;
         // `ball_mm` has a default, so whether it was written is read off the table itself.
@@ -369,7 +490,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
         return Ok(DemConfig::Mill(m));
     }
     if raw.ore.is_some() {
-        return Err(key_err(path, "ore", "an ore charge needs a [mill]"));
+        return Err(key_err(path, "ore", "an ore charge needs a [mill] (particles of a scene break by [breakage])"));
     }
     let run = raw.run.ok_or_else(|| key_err(path, "run", "a scene needs a [run] table (or give a [mill])"))?;
     if raw.particle.is_empty() {
@@ -505,33 +626,59 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
                 .with_velocity(vel))
         })
         .collect::<Result<Vec<_>, IoError>>()?;
-    Ok(DemConfig::Scene(SceneSpec {
-        particles,
-        planes,
-        particle_material: pm,
-        wall_material: wm,
-        other_materials: others,
-        pair_overrides,
-        restitution: contact.restitution,
-        mu_s: contact.mu_s,
-        mu_r: contact.mu_r,
-        normal,
-        rolling: match contact.rolling {
-            RollingToml::Edem => RollingModel::Edem,
-            RollingToml::Liggghts => RollingModel::Liggghts,
-            RollingToml::Epsd2 => RollingModel::Epsd2,
-            RollingToml::None => RollingModel::None,
-        },
-        clip_normal: contact.clip_normal,
-        gravity: finite3("run.gravity_m_s2", run.gravity_m_s2)?,
-        dt_s: run.dt_s,
-        dt_fraction: run.dt_fraction,
-        duration_s: run.duration_s,
-        measure_from_s: run.measure_from_s,
-        cutoff_j: run.cutoff_j,
-        threads: run.threads,
-        max_overlap_fraction: run.max_overlap_fraction,
-    }))
+    let breakage = match raw.breakage {
+        Some(b) => {
+            let names_of = b.materials.clone().unwrap_or_else(|| vec!["particle".to_string()]);
+            if names_of.is_empty() {
+                return Err(key_err(path, "breakage.materials", "name at least one material"));
+            }
+            let mut materials = Vec::new();
+            for (k, name) in names_of.iter().enumerate() {
+                let m = index(&format!("breakage.materials[{k}]"), name, false)?;
+                if materials.contains(&m) {
+                    return Err(key_err(
+                        path,
+                        &format!("breakage.materials[{k}]"),
+                        format!("'{name}' is listed twice"),
+                    ));
+                }
+                materials.push(m);
+            }
+            Some(Box::new(SceneBreakageConfig { toml: b, materials }))
+        }
+        None => None,
+    };
+    Ok(DemConfig::Scene(
+        Box::new(SceneSpec {
+            particles,
+            planes,
+            particle_material: pm,
+            wall_material: wm,
+            other_materials: others,
+            pair_overrides,
+            restitution: contact.restitution,
+            mu_s: contact.mu_s,
+            mu_r: contact.mu_r,
+            normal,
+            rolling: match contact.rolling {
+                RollingToml::Edem => RollingModel::Edem,
+                RollingToml::Liggghts => RollingModel::Liggghts,
+                RollingToml::Epsd2 => RollingModel::Epsd2,
+                RollingToml::None => RollingModel::None,
+            },
+            clip_normal: contact.clip_normal,
+            gravity: finite3("run.gravity_m_s2", run.gravity_m_s2)?,
+            dt_s: run.dt_s,
+            dt_fraction: run.dt_fraction,
+            duration_s: run.duration_s,
+            measure_from_s: run.measure_from_s,
+            cutoff_j: run.cutoff_j,
+            threads: run.threads,
+            max_overlap_fraction: run.max_overlap_fraction,
+            breakage: None,
+        }),
+        breakage,
+    ))
 }
 
 #[cfg(test)]
@@ -546,7 +693,7 @@ mod tests {
     #[test]
     fn scene_and_mill_configs_parse() {
         match parse_dem_config(Path::new("two.toml"), TWO).unwrap() {
-            DemConfig::Scene(s) => {
+            DemConfig::Scene(s, _) => {
                 assert_eq!(s.particles.len(), 2);
                 assert!((s.particles[0].radius_m - 0.0125).abs() < 1e-15);
                 assert_eq!(s.rolling, RollingModel::None);
@@ -629,7 +776,7 @@ mod tests {
              [[particle]]\nmaterial = \"ore\"\ndiameter_mm = 25\nposition_m = [0.013",
         );
         match parse_dem_config(Path::new("m.toml"), &text).unwrap() {
-            DemConfig::Scene(s) => {
+            DemConfig::Scene(s, _) => {
                 assert_eq!(s.other_materials.len(), 1);
                 assert_eq!(s.particles[1].material, 1);
                 assert_eq!(s.pair_overrides[0].restitution, 0.6);
@@ -642,6 +789,71 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("particle[1].material") && e.contains("gold"), "{e}");
+    }
+
+    /// A scene's `[breakage]`: materials by name, the breakage material looked up (built-in or
+    /// the user's), the default sieves, and errors naming the `breakage.*` key.
+    #[test]
+    fn scene_breakage_parses_and_names_its_keys() {
+        let text = TWO.replace(
+            "[[particle]]\ndiameter_mm = 25\nposition_m = [0.013",
+            "[[material]]\nname = \"ore\"\nyoung_gpa = 60\npoisson = 0.25\ndensity_kg_m3 = 2700\n\
+             [breakage]\nmaterials = [\"ore\"]\nmaterial = \"copper_ore\"\nking_alpha = 0.8\ncutoff_mm = 2\n\
+             [[particle]]\nmaterial = \"ore\"\ndiameter_mm = 25\nposition_m = [0.013",
+        );
+        let path = Path::new("b.toml");
+        let (scene, b) = match parse_dem_config(path, &text).unwrap() {
+            DemConfig::Scene(s, Some(b)) => (s, b),
+            other => panic!("{other:?}"),
+        };
+        let r = b.resolve(path, &scene, &[]).unwrap();
+        assert_eq!(r.materials, vec![1]);
+        assert_eq!(r.ore.material.name, "copper_ore");
+        assert_eq!(r.ore.alpha, 0.8);
+        assert!((r.cutoff_diameter_m - 2e-3).abs() < 1e-15);
+        // sqrt(2) steps from 25 / 2^(1/4) mm down to the 2 mm cut-off.
+        assert!(
+            (r.sieves_m[0] - 2e-3).abs() < 1e-15
+                && (r.sieves_m.last().unwrap() - 0.025 / 2f64.powf(0.25)).abs() < 1e-12
+        );
+        assert!(r.sieves_m.windows(2).all(|w| w[1] / w[0] <= 2f64.sqrt() * (1.0 + 1e-12)));
+        // A user's material of the same name is taken before the built-in one.
+        let mut mine = comminute_core::material::builtin_material("copper_ore").unwrap();
+        mine.e_inf_j_kg = 1.0;
+        assert_eq!(b.resolve(path, &scene, &[mine]).unwrap().ore.material.e_inf_j_kg, 1.0);
+        for (body, key) in [
+            (text.replace("materials = [\"ore\"]", "materials = [\"rock\"]"), "breakage.materials[0]"),
+            (text.replace("materials = [\"ore\"]", "materials = [\"ore\", \"ore\"]"), "breakage.materials[1]"),
+            (text.replace("materials = [\"ore\"]", "materials = []"), "breakage.materials"),
+            (text.replace("cutoff_mm = 2", "cutoff_mm = 2\nspeed = 1"), "speed"),
+            ("version = 1\n[mill]\n[breakage]\nmaterial = \"copper_ore\"\ncutoff_mm = 2\n".to_string(), "breakage"),
+        ] {
+            let e = parse_dem_config(path, &body).unwrap_err().to_string();
+            assert!(e.contains(key), "{body}: {e}");
+        }
+        for (body, key) in [
+            (text.replace("material = \"copper_ore\"", "material = \"unobtainium\""), "breakage.material"),
+            (text.replace("cutoff_mm = 2", "cutoff_mm = 30"), "breakage.cutoff_mm"),
+            (text.replace("king_alpha = 0.8", "king_alpha = -1"), "breakage.king_alpha"),
+            (text.replace("cutoff_mm = 2", "cutoff_mm = 2\nsieves_mm = [4, 2]"), "breakage.sieves_mm"),
+            (text.replace("cutoff_mm = 2", "cutoff_mm = 2\nthreshold_j_kg = 5"), "breakage.threshold_j_kg"),
+            (
+                text.replace("materials = [\"ore\"]", "materials = [\"particle\"]")
+                    .replace("material = \"ore\"\ndiameter", "diameter"),
+                "",
+            ),
+        ] {
+            let e = match parse_dem_config(path, &body).unwrap() {
+                DemConfig::Scene(s, Some(b)) => b.resolve(path, &s, &[]).map(|_| ()),
+                other => panic!("{other:?}"),
+            };
+            if key.is_empty() {
+                e.unwrap();
+            } else {
+                let e = e.unwrap_err().to_string();
+                assert!(e.contains(key), "{body}: {e}");
+            }
+        }
     }
 
     #[test]

@@ -263,6 +263,7 @@ pub(crate) fn poisson(path: &Path, key: &str, v: f64) -> Result<f64, IoError> {
 /// the user's materials, else the built-in library.
 pub(crate) fn find_material(
     path: &Path,
+    table: &str,
     name: &str,
     material_file: Option<&Path>,
     user: &[Material],
@@ -275,7 +276,7 @@ pub(crate) fn find_material(
         return list.into_iter().find(|m| m.name == name).ok_or_else(|| {
             key_err(
                 path,
-                "ore.material",
+                &format!("{table}.material"),
                 format!("no material '{name}' in {} (it defines: {})", file.display(), names.join(", ")),
             )
         });
@@ -283,60 +284,68 @@ pub(crate) fn find_material(
     if let Some(m) = user.iter().find(|m| m.name == name) {
         return Ok(m.clone());
     }
-    comminute_core::material::builtin_material(name).map_err(|e| key_err(path, "ore.material", e.to_string()))
+    comminute_core::material::builtin_material(name)
+        .map_err(|e| key_err(path, &format!("{table}.material"), e.to_string()))
 }
 
 /// JK A, b (M-1) of `[ore] jk`, or the material's.
-pub(crate) fn jk_model(path: &Path, jk: Option<JkToml>, material: &Material) -> Result<JkT10, IoError> {
+pub(crate) fn jk_model(path: &Path, table: &str, jk: Option<JkToml>, material: &Material) -> Result<JkT10, IoError> {
     let (a_pct, b) = match (jk, material.jk_a_b) {
         (Some(j), _) => (j.a_pct, j.b_t_per_kwh),
         (None, Some(ab)) => ab,
         (None, None) => {
             return Err(key_err(
                 path,
-                "ore.jk",
+                &format!("{table}.jk"),
                 format!(
-                    "material '{}' has no JK A, b: add ore.jk = {{ A_pct = ..., b_t_per_kwh = ... }}",
+                    "material '{}' has no JK A, b: add {table}.jk = {{ A_pct = ..., b_t_per_kwh = ... }}",
                     material.name
                 ),
             ));
         }
     };
     if !(a_pct.is_finite() && a_pct > 0.0 && a_pct <= 100.0) {
-        return Err(key_err(path, "ore.jk.A_pct", format!("must lie in (0, 100], got {a_pct}")));
+        return Err(key_err(path, &format!("{table}.jk.A_pct"), format!("must lie in (0, 100], got {a_pct}")));
     }
-    positive(path, "ore.jk.b_t_per_kwh", b)?;
+    positive(path, &format!("{table}.jk.b_t_per_kwh"), b)?;
     Ok(JkT10 { a_pct, b_t_per_kwh: b })
 }
 
 /// King's alpha (M-3) of `[ore] king_alpha`, or the material's.
-pub(crate) fn king_alpha(path: &Path, alpha: Option<f64>, material: &Material) -> Result<f64, IoError> {
+pub(crate) fn king_alpha(path: &Path, table: &str, alpha: Option<f64>, material: &Material) -> Result<f64, IoError> {
     let alpha = match (alpha, material.king_alpha) {
         (Some(a), _) | (None, Some(a)) => a,
         (None, None) => {
             return Err(key_err(
                 path,
-                "ore.king_alpha",
-                format!("material '{}' has no King's alpha (M-3): add ore.king_alpha = ...", material.name),
+                &format!("{table}.king_alpha"),
+                format!("material '{}' has no King's alpha (M-3): add {table}.king_alpha = ...", material.name),
             ));
         }
     };
-    positive(path, "ore.king_alpha", alpha)
+    positive(path, &format!("{table}.king_alpha"), alpha)
 }
 
 /// The breakage criterion of `[ore] criterion` and `threshold_j_kg`.
-pub(crate) fn criterion(path: &Path, c: CriterionToml, threshold: Option<f64>) -> Result<BreakageCriterion, IoError> {
+pub(crate) fn criterion(
+    path: &Path,
+    table: &str,
+    c: CriterionToml,
+    threshold: Option<f64>,
+) -> Result<BreakageCriterion, IoError> {
     match (c, threshold) {
         (CriterionToml::FractureEnergy, None) => Ok(BreakageCriterion::FractureEnergy),
         (CriterionToml::FractureEnergy, Some(_)) => {
-            Err(key_err(path, "ore.threshold_j_kg", "is read only with criterion = \"specific_energy\""))
+            Err(key_err(path, &format!("{table}.threshold_j_kg"), "is read only with criterion = \"specific_energy\""))
         }
-        (CriterionToml::SpecificEnergy, Some(t)) => {
-            Ok(BreakageCriterion::SpecificEnergy { threshold_j_kg: positive(path, "ore.threshold_j_kg", t)? })
-        }
-        (CriterionToml::SpecificEnergy, None) => {
-            Err(key_err(path, "ore.threshold_j_kg", "criterion = \"specific_energy\" needs a threshold (J/kg)"))
-        }
+        (CriterionToml::SpecificEnergy, Some(t)) => Ok(BreakageCriterion::SpecificEnergy {
+            threshold_j_kg: positive(path, &format!("{table}.threshold_j_kg"), t)?,
+        }),
+        (CriterionToml::SpecificEnergy, None) => Err(key_err(
+            path,
+            &format!("{table}.threshold_j_kg"),
+            "criterion = \"specific_energy\" needs a threshold (J/kg)",
+        )),
     }
 }
 
@@ -347,9 +356,9 @@ pub fn parse_dwt_config(path: &Path, text: &str, user_materials: &[Material]) ->
     let raw: DwtToml = parse_toml(path, text)?;
     check_version(path, raw.version)?;
     let o = &raw.ore;
-    let mut material = find_material(path, &o.material, o.material_file.as_deref(), user_materials)?;
-    let jk = jk_model(path, o.jk, &material)?;
-    let alpha = king_alpha(path, o.king_alpha, &material)?;
+    let mut material = find_material(path, "ore", &o.material, o.material_file.as_deref(), user_materials)?;
+    let jk = jk_model(path, "ore", o.jk, &material)?;
+    let alpha = king_alpha(path, "ore", o.king_alpha, &material)?;
     let young = positive(path, "ore.young_gpa", o.young_gpa.unwrap_or(60.0))?;
     let nu = poisson(path, "ore.poisson", o.poisson.unwrap_or(0.25))?;
     let rho = positive(path, "ore.density_kg_m3", o.density_kg_m3.unwrap_or(material.density_kg_m3))?;
@@ -362,7 +371,7 @@ pub fn parse_dwt_config(path: &Path, text: &str, user_materials: &[Material]) ->
     if !(mu_s.is_finite() && mu_s >= 0.0) {
         return Err(key_err(path, "ore.mu_s", format!("must be >= 0, got {mu_s}")));
     }
-    let criterion = criterion(path, o.criterion, o.threshold_j_kg)?;
+    let criterion = criterion(path, "ore", o.criterion, o.threshold_j_kg)?;
     let w = raw.weight;
     let weight_mass_kg = positive(path, "weight.mass_kg", w.mass_kg.unwrap_or(20.0))?;
     let weight_diameter_m = 1e-3 * positive(path, "weight.diameter_mm", w.diameter_mm.unwrap_or(100.0))?;

@@ -120,6 +120,57 @@ pub struct OreMillToml {
     pub dt_fraction: Option<f64>,
 }
 
+/// The keys of a table (`[ore]` of a mill, `[breakage]` of a scene) that say how particles
+/// break.
+pub(crate) struct OreModelKeys<'a> {
+    pub(crate) material: &'a str,
+    pub(crate) material_file: Option<&'a Path>,
+    pub(crate) t10: T10Toml,
+    pub(crate) jk: Option<JkToml>,
+    pub(crate) king_alpha: Option<f64>,
+    pub(crate) fracture_energy_scale: Option<f64>,
+    pub(crate) criterion: CriterionToml,
+    pub(crate) threshold_j_kg: Option<f64>,
+}
+
+/// How particles break, from the keys of `table` (named in errors): the material (fracture
+/// energies M-9 .. M-12 with E_inf scaled, damage M-14), the t10 model (M-2 with the material's
+/// A, b', or M-1), King's alpha (M-3) and the criterion.
+pub(crate) fn ore_model(
+    path: &Path,
+    table: &str,
+    o: &OreModelKeys<'_>,
+    user_materials: &[Material],
+) -> Result<OreSpec, IoError> {
+    let mut material = find_material(path, table, o.material, o.material_file, user_materials)?;
+    let scale = positive(path, &format!("{table}.fracture_energy_scale"), o.fracture_energy_scale.unwrap_or(1.0))?;
+    material.e_inf_j_kg *= scale;
+    let t10 = match o.t10 {
+        T10Toml::Tavares => {
+            if o.jk.is_some() {
+                return Err(key_err(path, &format!("{table}.jk"), "is read only with t10 = \"jk\""));
+            }
+            T10Model::Tavares(TavaresT10 { a_pct: material.t10_a_pct, b_prime: material.t10_b_prime })
+        }
+        T10Toml::Jk => T10Model::Jk(jk_model(path, table, o.jk, &material)?),
+    };
+    let alpha = king_alpha(path, table, o.king_alpha, &material)?;
+    let criterion = criterion(path, table, o.criterion, o.threshold_j_kg)?;
+    Ok(OreSpec { material, t10, alpha, criterion })
+}
+
+/// Sieves from just below `top_m` down to the cut-off in steps of sqrt(2), increasing (m).
+pub(crate) fn sqrt2_sieves(top_m: f64, cutoff_m: f64) -> Vec<f64> {
+    let mut v = vec![top_m / 2f64.powf(0.25)];
+    while v.last().expect("non-empty") / 2f64.sqrt() > cutoff_m * 1.0001 {
+        let next = v.last().expect("non-empty") / 2f64.sqrt();
+        v.push(next);
+    }
+    v.push(cutoff_m);
+    v.reverse();
+    v
+}
+
 /// The batch grind of `ore` in `mill`; `path` names the config in errors and is the base of a
 /// relative `material_file`.
 pub fn ore_mill_spec(
@@ -129,19 +180,17 @@ pub fn ore_mill_spec(
     user_materials: &[Material],
 ) -> Result<OreMillSpec, IoError> {
     let o = ore;
-    let mut material = find_material(path, &o.material, o.material_file.as_deref(), user_materials)?;
-    let scale = positive(path, "ore.fracture_energy_scale", o.fracture_energy_scale.unwrap_or(1.0))?;
-    material.e_inf_j_kg *= scale;
-    let t10 = match o.t10 {
-        T10Toml::Tavares => {
-            if o.jk.is_some() {
-                return Err(key_err(path, "ore.jk", "is read only with t10 = \"jk\""));
-            }
-            T10Model::Tavares(TavaresT10 { a_pct: material.t10_a_pct, b_prime: material.t10_b_prime })
-        }
-        T10Toml::Jk => T10Model::Jk(jk_model(path, o.jk, &material)?),
+    let model = OreModelKeys {
+        material: &o.material,
+        material_file: o.material_file.as_deref(),
+        t10: o.t10,
+        jk: o.jk,
+        king_alpha: o.king_alpha,
+        fracture_energy_scale: o.fracture_energy_scale,
+        criterion: o.criterion,
+        threshold_j_kg: o.threshold_j_kg,
     };
-    let alpha = king_alpha(path, o.king_alpha, &material)?;
+    let OreSpec { mut material, t10, alpha, criterion } = ore_model(path, "ore", &model, user_materials)?;
     let young = match o.young_gpa {
         Some(e) => 1e9 * positive(path, "ore.young_gpa", e)?,
         None => mill.ball.young_pa * 60.0 / 210.0,
@@ -197,14 +246,7 @@ pub fn ore_mill_spec(
         }
         None => {
             // sqrt(2) steps from just below the finest feed size down to the cut-off.
-            let mut v = vec![d_min / 2f64.powf(0.25)];
-            while v.last().expect("non-empty") / 2f64.sqrt() > cutoff_m * 1.0001 {
-                let next = v.last().expect("non-empty") / 2f64.sqrt();
-                v.push(next);
-            }
-            v.push(cutoff_m);
-            v.reverse();
-            v
+            sqrt2_sieves(d_min, cutoff_m)
         }
     };
     let classes_per_octave = o.classes_per_octave.unwrap_or(4);
@@ -219,7 +261,7 @@ pub fn ore_mill_spec(
     Ok(OreMillSpec {
         mill,
         charge: OreCharge {
-            ore: OreSpec { material, t10, alpha, criterion: criterion(path, o.criterion, o.threshold_j_kg)? },
+            ore: OreSpec { material, t10, alpha, criterion },
             elastic: ElasticMaterial { young_pa: young, poisson: nu, density_kg_m3: rho },
             restitution_ore_ore: restitution("ore.restitution_ore_ore", o.restitution_ore_ore)?,
             restitution_ore_steel: restitution("ore.restitution_ore_steel", o.restitution_ore_steel)?,

@@ -675,9 +675,16 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             }
             Ok(crate::commands::ore_mill::human_summary(&sum))
         }
-        DemConfig::Scene(mut scene) => {
+        DemConfig::Scene(mut scene, breakage) => {
             if let Some(t) = a.threads {
                 scene.threads = t;
+            }
+            if let Some(b) = &breakage {
+                let user = match &global.materials {
+                    Some(p) => comminute_io::material_toml::read_materials(p)?,
+                    None => Vec::new(),
+                };
+                scene.breakage = Some(b.resolve(&a.config, &scene, &user)?);
             }
             if a.output.vtk_every_s.is_some() {
                 bail!("--vtk-every-s is for mills in this version");
@@ -720,10 +727,29 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 "events": r.events.len(),
                 "particles": r.positions_m.iter().zip(&r.velocities_m_s).zip(&r.omega_rad_s).map(|((p, v), w)| json!({
                     "position_m": v3(p), "velocity_m_s": v3(v), "omega_rad_s": v3(w)})).collect::<Vec<_>>(),
+                "breakage": r.breakage.as_ref().map(|b| json!({
+                    "events": b.records.len(),
+                    "impacts": b.counts.impacts,
+                    "progeny": b.counts.progeny,
+                    "particles_final": b.product_end.particles,
+                    "fines_mass_kg": b.product_end.fines_mass_kg,
+                    "breakable_mass_kg": b.product_end.particle_mass_kg + b.product_end.fines_mass_kg,
+                    "specific_energies_j_kg": b.records.iter().map(|x| x.specific_energy_j_kg).collect::<Vec<_>>(),
+                    "sieves_mm": scene.breakage.as_ref().map(|s| s.sieves_m.iter().map(|x| x * 1e3).collect::<Vec<_>>()),
+                    "passing_start": b.product_start.passing,
+                    "passing_end": b.product_end.passing,
+                })),
             });
             if let Some(out) = &a.output.out {
                 std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
                 write_file(&out.join("spectrum.csv"), &s.csv(&s.default_grid()))?;
+                if let (Some(b), Some(sb)) = (&r.breakage, &scene.breakage) {
+                    use crate::commands::ore_mill::{breakage_csv, product_csv};
+                    write_file(&out.join("breakage.csv"), &breakage_csv(&b.records))?;
+                    let times = [b.time_start_s, r.simulated_s];
+                    let passing = [b.product_start.passing.clone(), b.product_end.passing.clone()];
+                    write_file(&out.join("product.csv"), &product_csv(&sb.sieves_m, &times, &passing))?;
+                }
                 if a.output.collisions {
                     write_file(&out.join("collisions.csv"), &collisions_csv(&r.events))?;
                 }
@@ -741,6 +767,15 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 num(r.wall_s),
                 r.events.len()
             );
+            if let Some(b) = &r.breakage {
+                t.push_str(&format!(
+                    "breakage: {} events ({} impacts), {} breakable particles at the end, fines {} g\n",
+                    b.records.len(),
+                    b.counts.impacts,
+                    b.product_end.particles,
+                    num(b.product_end.fines_mass_kg * 1e3)
+                ));
+            }
             t.push_str(&format!(
                 "kinetic energy {} J -> {} J; dissipated: normal {} J, tangential {} J, rolling {} J\n",
                 num(r.kinetic_energy_j[0]),

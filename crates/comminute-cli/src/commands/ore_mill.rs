@@ -122,7 +122,27 @@ fn passing_at(sieves: &SieveSeries, retained: &[f64], x: f64) -> f64 {
     at(k) + w * (at(k - 1) - at(k))
 }
 
-fn product_csv(sieves_m: &[f64], times: &[f64], passing: &[Vec<f64>]) -> String {
+/// Every breakage event, a row each.
+pub(crate) fn breakage_csv(records: &[comminute_dem::breakage::BreakageRecord]) -> String {
+    let mut b =
+        String::from("time_s,particle_id,parent_diameter_mm,specific_energy_j_kg,t10_pct,n_progeny,fines_mass_g\n");
+    for rec in records {
+        b.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            rec.time_s,
+            rec.particle_id,
+            rec.parent_diameter_m * 1e3,
+            rec.specific_energy_j_kg,
+            rec.t10 * 100.0,
+            rec.n_progeny,
+            rec.fines_mass_kg * 1e3
+        ));
+    }
+    b
+}
+
+/// The products over time: `time_s` and the passing fraction at each sieve.
+pub(crate) fn product_csv(sieves_m: &[f64], times: &[f64], passing: &[Vec<f64>]) -> String {
     let mut s = String::from("time_s");
     for x in sieves_m {
         s.push_str(&format!(",passing_{}mm", comminute_report::fmt_sig(x * 1e3, 4)));
@@ -251,21 +271,7 @@ pub fn execute_ore_mill(
         if !pbm.passing.is_empty() {
             write_file(&out.join("pbm-product.csv"), &product_csv(&spec.sieves_m, &times, &pbm.passing))?;
         }
-        let mut b =
-            String::from("time_s,particle_id,parent_diameter_mm,specific_energy_j_kg,t10_pct,n_progeny,fines_mass_g\n");
-        for rec in r.world.breakage_records() {
-            b.push_str(&format!(
-                "{},{},{},{},{},{},{}\n",
-                rec.time_s,
-                rec.particle_id,
-                rec.parent_diameter_m * 1e3,
-                rec.specific_energy_j_kg,
-                rec.t10 * 100.0,
-                rec.n_progeny,
-                rec.fines_mass_kg * 1e3
-            ));
-        }
-        write_file(&out.join("breakage.csv"), &b)?;
+        write_file(&out.join("breakage.csv"), &breakage_csv(r.world.breakage_records()))?;
         if collisions {
             write_file(&out.join("collisions.csv"), &crate::commands::dem::collisions_csv(&r.media_events))?;
         }
