@@ -387,6 +387,30 @@ impl TriMesh {
         Self::new(vertices, tris)
     }
 
+    /// A closed drum of `facets` flat facets around the axis +y (their corners at `radius_m`
+    /// from it, `facets >= 3`) spanning `0 <= y <= length_m`, with both end plates: a smooth
+    /// STL-like drum for [`crate::mill::MillSpec::drum_mesh`] (its facets' middles lie at
+    /// `radius_m cos(pi / facets)` from the axis).
+    pub fn closed_cylinder(radius_m: f64, length_m: f64, facets: usize) -> Result<Self> {
+        comminute_core::error::positive("cylinder radius_m", radius_m)?;
+        comminute_core::error::positive("cylinder length_m", length_m)?;
+        if facets < 3 {
+            return Err(mesh_error(format!("a cylinder needs at least 3 facets, not {facets}")));
+        }
+        // (The last facet closes on the first one's vertices: one shared seam.)
+        let at = |k: usize, y: f64| {
+            let a = std::f64::consts::TAU * (k % facets) as f64 / facets as f64;
+            DVec3::new(radius_m * a.cos(), y, radius_m * a.sin())
+        };
+        let (c0, c1) = (DVec3::ZERO, DVec3::new(0.0, length_m, 0.0));
+        let mut tris = Vec::with_capacity(4 * facets);
+        for k in 0..facets {
+            let (a0, a1, b0, b1) = (at(k, 0.0), at(k, length_m), at(k + 1, 0.0), at(k + 1, length_m));
+            tris.extend([[a0, b0, b1], [a0, b1, a1], [c0, b0, a0], [c1, a1, b1]]);
+        }
+        Self::from_triangles(&tris)
+    }
+
     /// The same mesh with another curvature angle (degrees, in [0, 90)) for its patches.
     pub fn with_curvature_deg(self, curvature_deg: f64) -> Result<Self> {
         let grid = (self.grid.cell, self.grid.reach);
@@ -1146,6 +1170,29 @@ mod tests {
         let drum = crate::walls::Drum::with_square_lifters(0.30, 0.30, 8, 0.010, 0.010).unwrap();
         let (v, t) = drum.triangulate(0.0, 96);
         TriMesh::new(v.into_iter().map(DVec3::from_array).collect(), t).unwrap()
+    }
+
+    /// A closed cylinder: 4 triangles a facet, shared vertices, the facets' middles at
+    /// `r cos(pi / n)` from the axis, a sphere inside touching the shell where the circle says
+    /// and the end plates; fewer than 3 facets or a negative size are refused.
+    #[test]
+    fn a_closed_cylinder_is_a_drum_with_end_plates() {
+        let m = TriMesh::closed_cylinder(0.1, 0.2, 12).unwrap();
+        assert_eq!(m.len(), 48);
+        assert_eq!(m.vertices().len(), 2 * 12 + 2);
+        let r_in = crate::mill::mesh_inner_radius_m(&m, 0.2);
+        assert!((r_in - 0.1 * (std::f64::consts::PI / 12.0).cos()).abs() < 1e-12, "{r_in}");
+        // A sphere of 10 mm against the middle of the facet at angle pi/12, and one on the end plate.
+        let a = std::f64::consts::PI / 12.0;
+        let p = DVec3::new(a.cos(), 0.0, a.sin()) * (r_in - 0.009) + DVec3::new(0.0, 0.1, 0.0);
+        let c = contacts(&m, p, 0.01, None);
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert!((c[0].overlap_m - 0.001).abs() < 1e-12);
+        let c = contacts(&m, DVec3::new(0.0, 0.008, 0.0), 0.01, None);
+        assert_eq!(c.len(), 1);
+        assert!((c[0].overlap_m - 0.002).abs() < 1e-12 && (c[0].normal.y - 1.0).abs() < 1e-12, "{c:?}");
+        assert!(TriMesh::closed_cylinder(0.1, 0.2, 2).is_err());
+        assert!(TriMesh::closed_cylinder(-0.1, 0.2, 12).is_err());
     }
 
     fn contacts(m: &TriMesh, p: DVec3, r: f64, among: Option<&[u32]>) -> Vec<MeshContact> {

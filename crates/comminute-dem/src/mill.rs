@@ -1102,19 +1102,7 @@ mod tests {
     /// (two triangles each, the facet vertices on the circle) and two end caps (fans from the
     /// axis), as an STL drum would have it.
     fn cylinder_mesh(r: f64, l: f64, n: usize) -> TriMesh {
-        let at = |k: usize, y: f64| {
-            let a = std::f64::consts::TAU * k as f64 / n as f64;
-            DVec3::new(r * a.cos(), y, r * a.sin())
-        };
-        let mut tris = Vec::new();
-        for k in 0..n {
-            let (a0, a1, b0, b1) = (at(k, 0.0), at(k, l), at(k + 1, 0.0), at(k + 1, l));
-            tris.push([a0, b0, b1]);
-            tris.push([a0, b1, a1]);
-            tris.push([DVec3::ZERO, b0, a0]);
-            tris.push([DVec3::new(0.0, l, 0.0), a1, b1]);
-        }
-        TriMesh::from_triangles(&tris).unwrap()
+        TriMesh::closed_cylinder(r, l, n).unwrap()
     }
 
     /// The small smooth mill of the STL tests: 0.15 m x 0.10 m, 20 mm balls of a soft steel

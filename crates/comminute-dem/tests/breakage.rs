@@ -589,21 +589,6 @@ fn ore_mills_closed_and_periodic_grind_with_exact_mass_and_no_energy_created_at_
     }
 }
 
-/// A closed cylinder of `n` facets, radius `r` and length `l` along +y from the origin (shell
-/// and two end caps), as an STL drum would be.
-fn closed_cylinder(r: f64, l: f64, n: usize) -> comminute_dem::mesh::TriMesh {
-    let at = |k: usize, y: f64| {
-        let a = std::f64::consts::TAU * k as f64 / n as f64;
-        DVec3::new(r * a.cos(), y, r * a.sin())
-    };
-    let mut tris = Vec::new();
-    for k in 0..n {
-        let (a0, a1, b0, b1) = (at(k, 0.0), at(k, l), at(k + 1, 0.0), at(k + 1, l));
-        tris.extend([[a0, b0, b1], [a0, b1, a1], [DVec3::ZERO, b0, a0], [DVec3::new(0.0, l, 0.0), a1, b1]]);
-    }
-    comminute_dem::mesh::TriMesh::from_triangles(&tris).unwrap()
-}
-
 /// A batch grind in the small mill with a triangle-mesh drum (a closed 48-facet cylinder in
 /// place of the analytic shell, lifters and end plates): the ore is placed inside the mesh,
 /// breaks with exact mass and no energy created at any event, grinds finer, and every particle
@@ -611,7 +596,7 @@ fn closed_cylinder(r: f64, l: f64, n: usize) -> comminute_dem::mesh::TriMesh {
 #[test]
 fn an_ore_mill_with_a_mesh_drum_grinds_with_exact_mass_inside_the_mesh() {
     let mut spec = small_ore_mill(0.06);
-    spec.mill.drum_mesh = Some(closed_cylinder(0.075, 0.06, 48));
+    spec.mill.drum_mesh = Some(comminute_dem::mesh::TriMesh::closed_cylinder(0.075, 0.06, 48).unwrap());
     spec.charge.ore.criterion = BreakageCriterion::SpecificEnergy { threshold_j_kg: 0.3 };
     spec.charge.powder_filling = 0.3;
     let (mut w, n_balls, n_feed) = spec.build().unwrap();
