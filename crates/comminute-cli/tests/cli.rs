@@ -485,6 +485,29 @@ fn dem_run_scenes_two_balls_and_a_drop_on_a_plane() {
     assert!(out.join("summary.json").is_file() && out.join("spectrum.csv").is_file());
 }
 
+/// A ball rolls down the STL chute of the example without slipping: 5/7 g sin 20 deg t along
+/// the slope after t (M-34 .. M-36 with friction, no rolling resistance), barely dissipating.
+#[test]
+fn dem_run_scene_with_an_stl_chute() {
+    let v = ok_json(&["dem", "run", "examples/dem-chute.toml"]);
+    assert_eq!(v["mesh_triangles"][0], 2);
+    let p = &v["particles"][0];
+    let (vx, vz) = (p["velocity_m_s"][0].as_f64().unwrap(), p["velocity_m_s"][2].as_f64().unwrap());
+    let th = 20f64.to_radians();
+    let expected = 5.0 / 7.0 * 9.81 * th.sin() * 0.3;
+    assert!((vx.hypot(vz) / expected - 1.0).abs() < 1e-3, "{} against {expected} m/s", vx.hypot(vz));
+    assert!((vz / vx + th.tan()).abs() < 1e-3, "along the slope: {vx}, {vz}");
+    let diss: f64 = ["normal", "tangential", "rolling"].iter().map(|k| v["dissipated_j"][k].as_f64().unwrap()).sum();
+    assert!(diss < 1e-6, "{diss} J dissipated");
+    // A missing STL names the key.
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("chute.toml");
+    let text = std::fs::read_to_string(examples().join("dem-chute.toml")).unwrap();
+    std::fs::write(&cfg, text).unwrap();
+    let err = fails(&["dem", "run", cfg.to_str().unwrap()]);
+    assert!(err.contains("mesh[0].stl") && err.contains("chute-20deg.stl"), "{err}");
+}
+
 #[test]
 fn dem_run_bad_scene_names_the_key() {
     let dir = tempfile::tempdir().unwrap();

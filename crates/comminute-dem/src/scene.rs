@@ -1,6 +1,7 @@
-//! Free-form scenes: listed particles with positions and velocities, planes, one particle
-//! material and one wall material, run for a given time (verification cases such as a two-ball
-//! collision or a ball dropped on a plane, and later drop-weight tests).
+//! Free-form scenes: listed particles with positions and velocities, planes and triangle
+//! meshes (fixed or translating), particle materials and one wall material, run for a given
+//! time (verification cases such as a two-ball collision, a ball dropped on a plane or rolling
+//! down an STL chute, impact and drop-weight tests).
 //!
 //! The particles of chosen materials may break ([`SceneBreakage`], the model of
 //! [`crate::breakage`]): single-particle impact tests against a plate, particles crushed in a
@@ -47,6 +48,7 @@ use crate::breakage::{BreakageCounts, BreakageRecord, BreakageSpec, OreProduct, 
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, compliance_share, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::events::CollisionEvent;
+use crate::mesh::{MeshMotion, MeshWall};
 use crate::spectrum::{Spectrum, SpectrumOptions};
 use crate::walls::Plane;
 use crate::world::World;
@@ -128,6 +130,9 @@ pub struct SceneSpec {
     pub particles: Vec<ParticleSpec>,
     /// Fixed or translating planes.
     pub planes: Vec<Plane>,
+    /// Fixed or translating triangle meshes (e.g. read from STL: an anvil, a chute, a die and
+    /// its piston). A scene has no drum, so a [`MeshMotion::Rotating`] mesh is refused.
+    pub meshes: Vec<MeshWall>,
     /// Particle material.
     pub particle_material: ElasticMaterial,
     /// Wall material.
@@ -305,6 +310,19 @@ impl SceneSpec {
             }
         }
         w.planes = self.planes.clone();
+        let d_max = self.particles.iter().fold(0.0_f64, |m, p| m.max(2.0 * p.radius_m));
+        for (k, m) in self.meshes.iter().enumerate() {
+            if m.motion == MeshMotion::Rotating {
+                return Err(DemError::Insertion(format!(
+                    "mesh {}: a scene has no drum to turn a mesh with; make it fixed or translating",
+                    k + 1
+                )));
+            }
+            // The search grid of a mill's mesh drum, for the largest particle.
+            let mut m = m.clone();
+            m.mesh = m.mesh.with_grid(0.4 * d_max, 0.5 * d_max)?;
+            w.meshes.push(m);
+        }
         if let Some(b) = &self.breakage {
             w.enable_breakage(b.spec(&mats, &self.wall_material)?)?;
         }
@@ -320,6 +338,7 @@ impl SceneSpec {
         Self {
             particles: vec![ParticleSpec { position_m, velocity_m_s, omega_rad_s: DVec3::ZERO, radius_m, material: 0 }],
             planes: Vec::new(),
+            meshes: Vec::new(),
             particle_material: steel,
             wall_material: steel,
             other_materials: Vec::new(),
@@ -497,6 +516,7 @@ mod tests {
                 },
             ],
             planes: Vec::new(),
+            meshes: Vec::new(),
             particle_material: ElasticMaterial::ct13_steel(),
             wall_material: ElasticMaterial::ct13_steel(),
             other_materials: Vec::new(),
@@ -613,6 +633,52 @@ mod tests {
             assert!(b.product_end.passing[2] > b.product_start.passing[2]);
             assert_eq!(b.product_start.passing, vec![0.0, 0.0, 0.0, 1.0]);
         }
+    }
+
+    /// A steel ball dropped onto a square plate of two triangles bounces as on the plane of the
+    /// plate: fixed, and both moving up at 0.2 m/s (a second method for the mesh contacts of a
+    /// scene). A rotating mesh is refused (a scene has no drum).
+    #[test]
+    fn a_drop_on_a_mesh_plate_is_a_drop_on_its_plane() {
+        use crate::mesh::TriMesh;
+        let plate = || {
+            let c = |x: f64, y: f64| DVec3::new(x, y, 0.0);
+            TriMesh::from_triangles(&[
+                [c(-0.1, -0.1), c(0.1, -0.1), c(0.1, 0.1)],
+                [c(-0.1, -0.1), c(0.1, 0.1), c(-0.1, 0.1)],
+            ])
+            .unwrap()
+        };
+        for v in [0.0, 0.2] {
+            let up = DVec3::new(0.0, 0.0, v);
+            let mut s = SceneSpec::single(0.0125, DVec3::new(0.01, -0.02, 0.06), DVec3::new(0.05, 0.0, 0.0));
+            s.duration_s = 0.3;
+            let mut on_plane = s.clone();
+            on_plane.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap().with_velocity(up));
+            let mut on_mesh = s.clone();
+            on_mesh.meshes.push(MeshWall::translating(plate(), up, 0.0));
+            let (a, b) = (run_scene(&on_plane, &mut |_| {}).unwrap(), run_scene(&on_mesh, &mut |_| {}).unwrap());
+            let bounces = a.events.len();
+            eprintln!(
+                "plate at {v} m/s: {bounces} / {} contacts, z {} / {} m, vz {} / {} m/s",
+                b.events.len(),
+                a.positions_m[0].z,
+                b.positions_m[0].z,
+                a.velocities_m_s[0].z,
+                b.velocities_m_s[0].z
+            );
+            assert!(bounces >= 3, "{bounces} bounces");
+            // The plate has risen 0.3 v: the ball rests on it (less its weight's small overlap).
+            let top = 0.3 * v + 0.0125;
+            assert!((a.positions_m[0].z - top).abs() < 1e-5, "z {} against {top}", a.positions_m[0].z);
+            assert_eq!(bounces, b.events.len());
+            assert!(a.positions_m[0].distance(b.positions_m[0]) < 1e-9);
+            assert!(a.velocities_m_s[0].distance(b.velocities_m_s[0]) < 1e-7);
+            assert!((a.dissipated_j[0] / b.dissipated_j[0] - 1.0).abs() < 1e-9);
+        }
+        let mut s = SceneSpec::single(0.0125, DVec3::new(0.0, 0.0, 0.06), DVec3::ZERO);
+        s.meshes.push(MeshWall::rotating(plate()));
+        assert!(s.build().unwrap_err().to_string().contains("no drum"));
     }
 
     #[test]

@@ -562,7 +562,7 @@ pub struct World {
     pub(crate) materials: Option<MaterialTable>,
     /// The rotating drum, if any.
     pub drum: Option<DrumState>,
-    /// Static planes.
+    /// Planes, fixed or translating ([`Plane::point_at`]).
     pub planes: Vec<Plane>,
     /// Triangle-mesh walls (STL): fixed, translating, or turning with `drum` (see
     /// [`crate::mesh`]; their wall ids start at [`MESH_WALL_ID_BASE`]). The contacts of a rotating
@@ -940,7 +940,7 @@ impl World {
             ds.drum.contacts(p, r, ds.theta, ds.omega, out);
         }
         for (k, plane) in self.planes.iter().enumerate() {
-            plane.contacts(p, r, 1000 + k as u32, out);
+            plane.contacts(p, r, 1000 + k as u32, self.time, out);
         }
         if !self.meshes.is_empty() {
             let pose = self.drum.as_ref().map(|ds| DrumPose::new(ds.theta, ds.omega));
@@ -2269,7 +2269,7 @@ fn wall_block(
             ds.drum.add_contacts_prepared(pos[i], radius[i], pose, ctx.lifters, &mut contacts);
         }
         for (pk, plane) in ctx.planes.iter().enumerate() {
-            plane.contacts(pos[i], radius[i], 1000 + pk as u32, &mut contacts);
+            plane.contacts(pos[i], radius[i], 1000 + pk as u32, t, &mut contacts);
         }
         if !meshes.is_empty() {
             match ctx.mesh_candidates {

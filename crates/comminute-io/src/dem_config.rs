@@ -76,10 +76,17 @@
 //! position_m = [0.013, 0, 0]
 //! velocity_m_s = [-0.5, 0, 0]
 //! ```
+//!
+//! A scene's walls are `[[plane]]` tables (`point_m`, `normal`, `velocity_m_s`: a translating
+//! plane passes through `point_m + velocity_m_s t` at time `t`) and `[[mesh]]` tables: a triangle
+//! mesh read from STL (`stl`, relative to the config file; `stl_scale_m_per_unit`, 0.001 for an
+//! STL in mm), its origin at `offset_m` at time 0 and translating at `velocity_m_s`
+//! (`examples/dem-chute.toml`). `[breakage]` lets particles break ([`SceneBreakageToml`]).
 
 use std::path::Path;
 
 use comminute_dem::contact::{ElasticMaterial, NormalModel, RollingModel};
+use comminute_dem::mesh::{MeshMotion, MeshWall, TriMesh};
 use comminute_dem::scene::{ParticleSpec, SceneBreakage, SceneSpec};
 use comminute_dem::walls::Plane;
 use glam::DVec3;
@@ -382,6 +389,27 @@ impl SceneBreakageConfig {
     }
 }
 
+/// `[[mesh]]` of a scene: a triangle mesh read from STL, fixed or translating.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneMeshToml {
+    /// The STL file (ASCII or binary), relative to the config file.
+    pub stl: std::path::PathBuf,
+    /// Metres per STL unit (0.001 for an STL in mm).
+    #[serde(default = "d_one")]
+    pub stl_scale_m_per_unit: f64,
+    /// Where the mesh's own origin lies at time 0 (m).
+    #[serde(default)]
+    pub offset_m: [f64; 3],
+    /// Translation velocity (m/s).
+    #[serde(default)]
+    pub velocity_m_s: [f64; 3],
+}
+
+fn d_one() -> f64 {
+    1.0
+}
+
 /// `[[plane]]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -413,6 +441,8 @@ struct DemToml {
     particle: Vec<ParticleToml>,
     #[serde(default)]
     plane: Vec<PlaneToml>,
+    #[serde(default)]
+    mesh: Vec<SceneMeshToml>,
     breakage: Option<SceneBreakageToml>,
 }
 
@@ -444,8 +474,12 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
     let raw: DemToml = parse_toml(path, text)?;
     check_version(path, raw.version)?;
     if let Some(m) = raw.mill {
-        if raw.run.is_some() || !raw.particle.is_empty() || !raw.plane.is_empty() {
-            return Err(key_err(path, "mill", "a mill configuration has no [run], [[particle]] or [[plane]] tables"));
+        if raw.run.is_some() || !raw.particle.is_empty() || !raw.plane.is_empty() || !raw.mesh.is_empty() {
+            return Err(key_err(
+                path,
+                "mill",
+                "a mill configuration has no [run], [[particle]], [[plane]] or [[mesh]] tables (an STL drum is mill.drum_stl)",
+            ));
         }
         if raw.breakage.is_some() {
             return Err(key_err(path, "breakage", "is for scenes: a mill's ore charge is its [ore] table"));
@@ -626,6 +660,30 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
                 .with_velocity(vel))
         })
         .collect::<Result<Vec<_>, IoError>>()?;
+    let meshes = raw
+        .mesh
+        .iter()
+        .enumerate()
+        .map(|(k, m)| {
+            let key = |f: &str| format!("mesh[{k}].{f}");
+            let scale = m.stl_scale_m_per_unit;
+            if !(scale.is_finite() && scale > 0.0) {
+                return Err(key_err(path, &key("stl_scale_m_per_unit"), format!("must be positive, got {scale}")));
+            }
+            let file = if m.stl.is_absolute() {
+                m.stl.clone()
+            } else {
+                path.parent().map(Path::to_path_buf).unwrap_or_default().join(&m.stl)
+            };
+            let bytes = std::fs::read(&file)
+                .map_err(|e| key_err(path, &key("stl"), format!("cannot read {}: {e}", file.display())))?;
+            let mesh = TriMesh::from_stl_bytes(&bytes, scale)
+                .map_err(|e| key_err(path, &key("stl"), format!("{}: {e}", file.display())))?;
+            let velocity = finite3(&key("velocity_m_s"), m.velocity_m_s)?;
+            let offset = finite3(&key("offset_m"), m.offset_m)?;
+            Ok(MeshWall { mesh, motion: MeshMotion::Translating { velocity_m_s: velocity, offset_m: offset } })
+        })
+        .collect::<Result<Vec<_>, IoError>>()?;
     let breakage = match raw.breakage {
         Some(b) => {
             let names_of = b.materials.clone().unwrap_or_else(|| vec!["particle".to_string()]);
@@ -652,6 +710,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
         Box::new(SceneSpec {
             particles,
             planes,
+            meshes,
             particle_material: pm,
             wall_material: wm,
             other_materials: others,
@@ -789,6 +848,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("particle[1].material") && e.contains("gold"), "{e}");
+    }
+
+    /// A scene's `[[mesh]]`: read from STL relative to the config, scaled, placed and moving;
+    /// errors name the key.
+    #[test]
+    fn scene_meshes_are_read_from_stl() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("data")).unwrap();
+        let stl = "solid t\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 100 0 0\n   vertex 0 100 0\n  \
+                   endloop\n endfacet\nendsolid t\n";
+        std::fs::write(dir.path().join("data/tri.stl"), stl).unwrap();
+        let path = dir.path().join("s.toml");
+        let text = format!(
+            "{TWO}[[mesh]]\nstl = \"data/tri.stl\"\nstl_scale_m_per_unit = 0.001\noffset_m = [0, 0, -0.1]\nvelocity_m_s = [0, 0, 0.5]\n"
+        );
+        match parse_dem_config(&path, &text).unwrap() {
+            DemConfig::Scene(s, _) => {
+                assert_eq!(s.meshes.len(), 1);
+                let m = &s.meshes[0];
+                assert_eq!(m.mesh.len(), 1);
+                assert!((m.mesh.bounds().1.x - 0.1).abs() < 1e-15, "in metres");
+                assert!((m.displacement(0.2).z - 0.0).abs() < 1e-15, "offset -0.1 m, then 0.5 m/s");
+            }
+            other => panic!("{other:?}"),
+        }
+        for (body, key) in [
+            (text.replace("data/tri.stl", "data/none.stl"), "mesh[0].stl"),
+            (text.replace("stl_scale_m_per_unit = 0.001", "stl_scale_m_per_unit = 0"), "mesh[0].stl_scale_m_per_unit"),
+            (text.replace("velocity_m_s = [0, 0, 0.5]", "velocity_m_s = [0, nan, 0.5]"), "mesh[0].velocity_m_s"),
+            (text.replace("offset_m", "offset"), "offset"),
+            ("version = 1\n[mill]\n[[mesh]]\nstl = \"data/tri.stl\"\n".to_string(), "drum_stl"),
+        ] {
+            let e = parse_dem_config(&path, &body).unwrap_err().to_string();
+            assert!(e.contains(key), "{body}: {e}");
+        }
     }
 
     /// A scene's `[breakage]`: materials by name, the breakage material looked up (built-in or

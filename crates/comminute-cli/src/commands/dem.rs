@@ -725,6 +725,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 "median_energy_ball_wall_j": s.ball_wall.median_energy_j,
                 "cutoff_j": s.cutoff_j,
                 "events": r.events.len(),
+                "mesh_triangles": scene.meshes.iter().map(|m| m.mesh.len()).collect::<Vec<_>>(),
                 "particles": r.positions_m.iter().zip(&r.velocities_m_s).zip(&r.omega_rad_s).map(|((p, v), w)| json!({
                     "position_m": v3(p), "velocity_m_s": v3(v), "omega_rad_s": v3(w)})).collect::<Vec<_>>(),
                 "breakage": r.breakage.as_ref().map(|b| json!({
