@@ -499,8 +499,17 @@ fn dem_run_scene_with_an_stl_chute() {
     assert!((vz / vx + th.tan()).abs() < 1e-3, "along the slope: {vx}, {vz}");
     let diss: f64 = ["normal", "tangential", "rolling"].iter().map(|k| v["dissipated_j"][k].as_f64().unwrap()).sum();
     assert!(diss < 1e-6, "{diss} J dissipated");
-    // A missing STL names the key.
+    // VTK snapshots at the start and every 0.1 s: the ball and the chute.
     let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    ok_json(&["dem", "run", "examples/dem-chute.toml", "--out", out.to_str().unwrap(), "--vtk-every-s", "0.1"]);
+    for k in 0..4 {
+        let walls = std::fs::read_to_string(out.join(format!("vtk/walls_{k:05}.vtu"))).unwrap();
+        assert!(walls.contains("NumberOfCells=\"2\""), "{walls}");
+        assert!(out.join(format!("vtk/particles_{k:05}.vtu")).is_file());
+    }
+    assert!(!out.join("vtk/particles_00004.vtu").exists());
+    // A missing STL names the key.
     let cfg = dir.path().join("chute.toml");
     let text = std::fs::read_to_string(examples().join("dem-chute.toml")).unwrap();
     std::fs::write(&cfg, text).unwrap();

@@ -426,7 +426,20 @@ pub fn run_scene(spec: &SceneSpec, progress: &mut dyn FnMut(f64)) -> Result<Scen
 /// initial state. A resumed run continues exactly the trajectory of an uninterrupted one; its
 /// measuring window starts at `max(spec.measure_from_s, start time)`.
 pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn FnMut(f64)) -> Result<SceneResult> {
+    run_scene_observed(spec, start, progress, None)
+}
+
+/// [`run_scene_from`] with snapshots: `snapshot = Some((every_s, f))` calls `f` with the world
+/// at the start (not for a resumed run: the run before it saw that state) and then after every
+/// `every_s` of simulated time (a whole number of steps, at least one); its error stops the run.
+pub fn run_scene_observed(
+    spec: &SceneSpec,
+    start: Option<World>,
+    progress: &mut dyn FnMut(f64),
+    mut snapshot: Option<(f64, crate::mill::Snapshot<'_>)>,
+) -> Result<SceneResult> {
     comminute_core::error::positive("duration_s", spec.duration_s)?;
+    let resumed = start.is_some();
     let mut w = match start {
         Some(mut w) => {
             w.set_threads(spec.threads)?;
@@ -449,11 +462,29 @@ pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn
     let t0 = Instant::now();
     let mut events = Vec::new();
     let mut done = 0;
+    let every = match &snapshot {
+        Some((every_s, _)) => {
+            comminute_core::error::positive("snapshot interval (s)", *every_s)?;
+            Some(((every_s / w.dt).round() as u64).max(1))
+        }
+        None => None,
+    };
+    if let Some((_, f)) = snapshot.as_mut()
+        && !resumed
+    {
+        f(&w)?;
+    }
     while done < steps {
-        let k = (steps - done).min(256);
+        let to_snap = every.map_or(256, |e| e - done % e);
+        let k = (steps - done).min(256).min(to_snap);
         w.run(k)?;
         done += k;
         events.extend(w.take_events());
+        if let (Some(e), Some((_, f))) = (every, snapshot.as_mut())
+            && done.is_multiple_of(e)
+        {
+            f(&w)?;
+        }
         progress(done as f64 / steps as f64);
     }
     let wall_s = t0.elapsed().as_secs_f64();

@@ -61,8 +61,9 @@ pub struct OutputArgs {
     #[arg(long)]
     pub collisions: bool,
     /// Write VTK (.vtu) snapshots of the balls and the drum every this many seconds of the
-    /// measuring window, to OUT/vtk/ (mills; needs --out). A continued run (--resume) numbers
-    /// its snapshots on after those of the runs before it.
+    /// measuring window, to OUT/vtk/ (needs --out; a scene's from its start, with its meshes in
+    /// walls_K.vtu). A continued run (--resume) numbers its snapshots on after those of the runs
+    /// before it.
     #[arg(long)]
     pub vtk_every_s: Option<f64>,
     /// No progress bar.
@@ -263,18 +264,43 @@ fn liner(a: &MillArgs) -> Result<Liner> {
     })
 }
 
-/// The drum of a world as a VTK file's text, in the lab frame: its analytic walls (none for an
-/// STL drum) and the meshes, at the drum's angle; `None` without a drum.
-pub(crate) fn drum_vtu(w: &comminute_dem::world::World) -> Option<String> {
-    let d = w.drum.as_ref()?;
-    let (mut v, mut t) = d.drum.triangulate(d.theta, 96);
+/// The walls of a world as a VTK file's text, in the lab frame: the drum's analytic walls (none
+/// for an STL drum) and the meshes, at the drum's angle and the world's time; `None` without a
+/// drum or a mesh (planes are not drawn).
+pub(crate) fn walls_vtu(w: &comminute_dem::world::World) -> Option<String> {
+    if w.drum.is_none() && w.meshes.is_empty() {
+        return None;
+    }
+    let theta = w.drum.as_ref().map_or(0.0, |d| d.theta);
+    let (mut v, mut t) = w.drum.as_ref().map_or_else(Default::default, |d| d.drum.triangulate(theta, 96));
     for m in &w.meshes {
-        let (mv, mt) = m.lab_triangles(d.theta, w.time);
+        let (mv, mt) = m.lab_triangles(theta, w.time);
         let base = v.len() as u32;
         v.extend(mv);
         t.extend(mt.iter().map(|tri| tri.map(|i| i + base)));
     }
     Some(comminute_io::vtk::triangles_vtu(&v, &t))
+}
+
+/// Writes snapshot `k` of a world into `dir`: `particles_k.vtu` (in the order the particles were
+/// added, so that point k is the same particle in every snapshot: radius, velocity, material)
+/// and `{walls}_k.vtu` ([`walls_vtu`]).
+fn write_snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World, walls: &str) -> comminute_dem::Result<()> {
+    let order = w.indices_by_id();
+    let pos: Vec<[f64; 3]> = order.iter().map(|&i| w.pos[i].to_array()).collect();
+    let vel: Vec<[f64; 3]> = order.iter().map(|&i| w.vel[i].to_array()).collect();
+    let radius: Vec<f64> = order.iter().map(|&i| w.radius[i]).collect();
+    let material: Vec<u32> = order.iter().map(|&i| w.material[i]).collect();
+    let text = comminute_io::vtk::particles_vtu(&pos, &radius, &vel, &material);
+    let write = |name: String, text: &str| {
+        comminute_io::vtk::write_vtu(&dir.join(name), text)
+            .map_err(|e| comminute_dem::DemError::Observer(e.to_string()))
+    };
+    write(format!("particles_{k:05}.vtu"), &text)?;
+    if let Some(text) = walls_vtu(w) {
+        write(format!("{walls}_{k:05}.vtu"), &text)?;
+    }
+    Ok(())
 }
 
 /// Reads an STL drum (`scale` m per unit) for [`MillSpec::drum_mesh`].
@@ -482,22 +508,7 @@ pub fn execute_mill(
                 Some(cp) => cp.snapshots.map_or_else(|| existing_snapshots(&dir), |n| n as usize),
             };
             let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
-                // In the order the balls were added (the run renumbers them in a spatial order), so
-                // that point k is the same ball in every snapshot.
-                let order = w.indices_by_id();
-                let pos: Vec<[f64; 3]> = order.iter().map(|&i| w.pos[i].to_array()).collect();
-                let vel: Vec<[f64; 3]> = order.iter().map(|&i| w.vel[i].to_array()).collect();
-                let radius: Vec<f64> = order.iter().map(|&i| w.radius[i]).collect();
-                let material: Vec<u32> = order.iter().map(|&i| w.material[i]).collect();
-                let text = comminute_io::vtk::particles_vtu(&pos, &radius, &vel, &material);
-                let write = |name: String, text: &str| {
-                    comminute_io::vtk::write_vtu(&dir.join(name), text)
-                        .map_err(|e| comminute_dem::DemError::Observer(e.to_string()))
-                };
-                write(format!("particles_{k:05}.vtu"), &text)?;
-                if let Some(text) = drum_vtu(w) {
-                    write(format!("drum_{k:05}.vtu"), &text)?;
-                }
+                write_snapshot(&dir, k, w, "drum")?;
                 k += 1;
                 Ok(())
             };
@@ -686,9 +697,6 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 };
                 scene.breakage = Some(b.resolve(&a.config, &scene, &user)?);
             }
-            if a.output.vtk_every_s.is_some() {
-                bail!("--vtk-every-s is for mills in this version");
-            }
             let start = match &a.resume {
                 Some(p) => Some(read_checkpoint::<comminute_dem::world::World>(
                     p,
@@ -696,7 +704,30 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 )?),
                 None => None,
             };
-            let r = comminute_dem::scene::run_scene_from(&scene, start, &mut |_| {})?;
+            let bar = progress_bar("", a.output.quiet);
+            let mut progress = |f: f64| progress_update(&bar, f);
+            let r = match (a.output.vtk_every_s, &a.output.out) {
+                (Some(every), Some(out)) => {
+                    if !(every.is_finite() && every > 0.0) {
+                        bail!("--vtk-every-s must be positive, got {every}");
+                    }
+                    let dir = out.join("vtk");
+                    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+                    // A continued run numbers its snapshots on after those in the folder.
+                    let mut k = if start.is_some() { existing_snapshots(&dir) } else { 0 };
+                    let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
+                        write_snapshot(&dir, k, w, "walls")?;
+                        k += 1;
+                        Ok(())
+                    };
+                    comminute_dem::scene::run_scene_observed(&scene, start, &mut progress, Some((every, &mut snap)))?
+                }
+                (Some(_), None) => bail!("--vtk-every-s needs --out DIR"),
+                (None, _) => comminute_dem::scene::run_scene_from(&scene, start, &mut progress)?,
+            };
+            if let Some(b) = &bar {
+                b.finish_and_clear();
+            }
             if let Some(p) = &a.checkpoint {
                 write_file(p, &serde_json::to_string(&r.world)?)?;
             }

@@ -181,7 +181,7 @@ fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()>
         &[("id", &id), ("diameter_mm", &d_mm), ("damage", &damage)],
     );
     comminute_io::vtk::write_vtu(&dir.join(format!("particles_{k:05}.vtu")), &text)?;
-    if let Some(text) = crate::commands::dem::drum_vtu(w) {
+    if let Some(text) = crate::commands::dem::walls_vtu(w) {
         comminute_io::vtk::write_vtu(&dir.join(format!("drum_{k:05}.vtu")), &text)?;
     }
     Ok(())
