@@ -641,9 +641,12 @@ impl Drum {
     /// drum has no analytic walls ([`Drum::without_walls`]).
     pub fn add_contacts(&self, p_lab: DVec3, radius: f64, pose: &DrumPose, out: &mut WallContacts) {
         let r = self.radius_m;
-        self.add_contacts_with(p_lab, radius, pose, out, self.max_lifter_height(), |k| {
-            LifterFrame::new(&self.lifters[k], r)
-        });
+        let bars = Bars {
+            max_height: self.max_lifter_height(),
+            sector: None,
+            frame: |k| LifterFrame::new(&self.lifters[k], r),
+        };
+        self.add_contacts_with(p_lab, radius, pose, out, bars);
     }
 
     /// Whether a sphere of radius `reach` (m) centred at `p_lab` cannot touch any wall of the
@@ -664,10 +667,9 @@ impl Drum {
     /// ([`Drum::add_contacts_prepared`]).
     pub(crate) fn prepare(&self) -> PreparedLifters {
         let r = self.radius_m;
-        PreparedLifters {
-            frames: self.lifters.iter().map(|l| LifterFrame::new(l, r)).collect(),
-            max_height: self.max_lifter_height(),
-        }
+        let frames: Vec<LifterFrame> = self.lifters.iter().map(|l| LifterFrame::new(l, r)).collect();
+        let max_height = self.max_lifter_height();
+        PreparedLifters { sector: LifterSector::new(&self.lifters, &frames, r, max_height), frames, max_height }
     }
 
     /// [`Drum::add_contacts`] with the lifters prepared by [`Drum::prepare`] on this drum (the same
@@ -682,7 +684,12 @@ impl Drum {
         out: &mut WallContacts,
     ) {
         debug_assert_eq!(prepared.frames.len(), self.lifters.len());
-        self.add_contacts_with(p_lab, radius, pose, out, prepared.max_height, |k| prepared.frames[k]);
+        let bars = Bars {
+            max_height: prepared.max_height,
+            sector: prepared.sector.as_ref().filter(|s| radius <= s.max_radius_m),
+            frame: |k| prepared.frames[k],
+        };
+        self.add_contacts_with(p_lab, radius, pose, out, bars);
     }
 
     #[inline(always)]
@@ -692,9 +699,9 @@ impl Drum {
         radius: f64,
         pose: &DrumPose,
         out: &mut WallContacts,
-        max_lifter_height: f64,
-        frame: impl Fn(usize) -> LifterFrame,
+        bars: Bars<'_, impl Fn(usize) -> LifterFrame>,
     ) {
+        let Bars { max_height: max_lifter_height, sector, frame } = bars;
         if !self.analytic_walls {
             return;
         }
@@ -726,7 +733,16 @@ impl Drum {
         let mut shell = rxz > 0.0 && big_r - rxz < radius;
 
         if !self.lifters.is_empty() && rxz + radius > big_r - max_lifter_height {
-            for (k, l) in self.lifters.iter().enumerate() {
+            // Equally spaced bars, and a sphere small enough that only the nearest bar can touch
+            // it or cover the shell under it: that bar alone (the same contacts as all of them).
+            let bars = match sector {
+                Some(s) => {
+                    let k = s.nearest(p.x, p.z);
+                    k..k + 1
+                }
+                None => 0..self.lifters.len(),
+            };
+            for (k, l) in self.lifters.iter().enumerate().skip(bars.start).take(bars.len()) {
                 if rxz + radius <= big_r - l.bar.height_m {
                     continue;
                 }
@@ -795,11 +811,95 @@ impl LifterFrame {
     }
 }
 
+/// The bars of one contact query: the tallest bar's height, the nearest-bar lookup when it
+/// applies to the sphere, and each bar's placement.
+struct Bars<'a, F> {
+    max_height: f64,
+    sector: Option<&'a LifterSector>,
+    frame: F,
+}
+
 /// A drum's lifters prepared once for many contact queries (see [`Drum::prepare`]).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct PreparedLifters {
     frames: Vec<LifterFrame>,
     max_height: f64,
+    sector: Option<LifterSector>,
+}
+
+/// Equally spaced lifters: the bar nearest a point is found from the point's angle.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LifterSector {
+    /// Number of bars, `N >= 3`.
+    n: usize,
+    /// Angle of bar 0 (rad).
+    phi0: f64,
+    /// Spheres up to this radius (m) can touch only the nearest bar, and only it can cover the
+    /// shell under them.
+    max_radius_m: f64,
+}
+
+impl LifterSector {
+    /// The sector lookup for `lifters` (bar `k` at `phi0 + 2 pi k / N` within 1e-9 rad), or
+    /// `None`. A sphere of radius `r` in the lifters' annulus (its centre beyond
+    /// `R - h_max - r` from the axis) is at least `pi / N` from every bar but the nearest, so
+    /// `s_t >= (R - h_max - r) sin(pi / N)` there: the bar cannot touch it when that exceeds the
+    /// bar's reach plus `r` (with margins far above rounding), and cannot cover the shell under
+    /// it when its footprint's half-angle is below `pi / N`. Bars beyond a quarter turn never
+    /// touch (the sphere is on the other side of the axis).
+    fn new(lifters: &[Lifter], frames: &[LifterFrame], shell_radius_m: f64, max_height: f64) -> Option<Self> {
+        let n = lifters.len();
+        if n < 3 {
+            return None;
+        }
+        let phi0 = lifters[0].angle_rad;
+        let step = TAU / n as f64;
+        if lifters.iter().enumerate().any(|(k, l)| wrap_angle(l.angle_rad - phi0 - step * k as f64).abs() > 1e-9) {
+            return None;
+        }
+        // (The margin covers the error of the angle's approximation, below 1e-5 rad.)
+        let half = std::f64::consts::PI / n as f64 - 1e-3;
+        let sin_half = half.sin();
+        if frames.iter().any(|f| (f.geom.hf / shell_radius_m).clamp(-1.0, 1.0).asin() >= half) {
+            return None;
+        }
+        let reach = frames.iter().fold(0.0_f64, |m, f| m.max(f.reach_t));
+        // (R - h - r) sin(half) > (reach + r) (1 + 1e-6)
+        let slack = 1.0 + 1e-6;
+        let max_radius_m = 0.999 * ((shell_radius_m - max_height) * sin_half - reach * slack) / (sin_half + slack);
+        (max_radius_m > 0.0).then_some(Self { n, phi0, max_radius_m })
+    }
+
+    /// The bar nearest the drum-frame point `(x, z)` in angle (the angle to within 1e-5 rad,
+    /// which the margin of [`LifterSector::new`] covers).
+    #[inline]
+    fn nearest(&self, x: f64, z: f64) -> usize {
+        let turns = (approx_atan2(z, x) - self.phi0) * (self.n as f64 / TAU);
+        (turns.round() as i64).rem_euclid(self.n as i64) as usize
+    }
+}
+
+/// `atan2(y, x)` to within 1e-5 rad: a polynomial for the octant, about a tenth of the C
+/// library's cost.
+#[inline]
+fn approx_atan2(y: f64, x: f64) -> f64 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
+    if hi == 0.0 {
+        return 0.0;
+    }
+    let a = lo / hi;
+    let s = a * a;
+    let mut r = a
+        * (0.999_977_26
+            + s * (-0.332_623_47 + s * (0.193_543_46 + s * (-0.116_432_87 + s * (0.052_653_32 + s * -0.011_721_20)))));
+    if ay > ax {
+        r = std::f64::consts::FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = std::f64::consts::PI - r;
+    }
+    if y < 0.0 { -r } else { r }
 }
 
 /// Wraps an angle into `[-pi, pi]`.
@@ -1357,6 +1457,64 @@ mod tests {
             return None; // checked separately
         }
         if side < top && t >= 1.0 { None } else { Some(top.min(side)) }
+    }
+
+    #[test]
+    fn the_approximate_angle_is_within_1e_5_rad() {
+        let mut worst = 0.0_f64;
+        for k in 0..100_000 {
+            let a = TAU * k as f64 / 100_000.0 - PI + 1e-7;
+            let (x, y) = (0.13 * a.cos(), 0.13 * a.sin());
+            worst = worst.max(wrap_angle(approx_atan2(y, x) - y.atan2(x)).abs());
+        }
+        assert!(worst < 1e-5, "{worst}");
+        assert_eq!(approx_atan2(0.0, 0.0), 0.0);
+    }
+
+    /// The bar nearest in angle (prepared drums with equally spaced bars) gives the contacts of
+    /// the loop over all bars, bit for bit, and the lookup is on for the mills' balls.
+    #[test]
+    fn the_nearest_bar_lookup_gives_the_contacts_of_all_bars() {
+        let drums = [
+            lab_drum(),
+            Drum::with_lifters(0.30, 0.30, 6, LifterBar { height_m: 0.02, top_width_m: 0.01, face_angle_deg: 60.0 })
+                .unwrap(),
+            Drum::with_square_lifters(0.15, 0.06, 6, 0.006, 0.006).unwrap(),
+            Drum::with_square_lifters(0.9, 0.3, 24, 0.05, 0.05).unwrap(),
+            Drum::with_square_lifters(0.3, 0.3, 3, 0.01, 0.01).unwrap(),
+        ];
+        let mut s = 12345u64;
+        let mut u = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut fast = 0;
+        for drum in &drums {
+            let prep = drum.prepare();
+            let sector = prep.sector.expect("equally spaced bars");
+            let r_big = drum.radius_m;
+            for _ in 0..20000 {
+                let radius = 0.002 + 0.03 * u();
+                let rr = r_big - 0.06 * u();
+                let ang = TAU * u();
+                let p_drum = DVec3::new(rr * ang.cos(), drum.length_m * u(), rr * ang.sin());
+                let pose = DrumPose::new(TAU * u(), 5.0 * (u() - 0.5));
+                let p_lab = pose.to_lab(p_drum);
+                let (mut all, mut near) = (WallContacts::new(), WallContacts::new());
+                drum.add_contacts(p_lab, radius, &pose, &mut all);
+                drum.add_contacts_prepared(p_lab, radius, &pose, &prep, &mut near);
+                assert_eq!(all.as_slice(), near.as_slice(), "at {p_drum:?}, radius {radius}");
+                fast += usize::from(radius <= sector.max_radius_m);
+            }
+        }
+        assert!(fast > 20000, "{fast} queries took the lookup");
+        // The lab mill's 12.5 mm balls and the small mill's 7.5 mm ones take it.
+        assert!(drums[0].prepare().sector.unwrap().max_radius_m > 0.0125);
+        assert!(drums[2].prepare().sector.unwrap().max_radius_m > 0.0075);
+        // Unequally spaced bars: the loop over all.
+        let mut odd = lab_drum();
+        odd.lifters[3].angle_rad += 0.1;
+        assert!(odd.prepare().sector.is_none());
     }
 
     proptest! {
