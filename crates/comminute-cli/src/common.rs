@@ -163,3 +163,12 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
     comminute_io::atomic::write_atomic(path, text.as_bytes())?;
     Ok(())
 }
+
+/// The user's materials of `--materials` (none without it), searched before the built-in
+/// library.
+pub fn user_materials(global: &Global) -> Result<Vec<Material>> {
+    Ok(match &global.materials {
+        Some(p) => comminute_io::material_toml::read_materials(p)?,
+        None => Vec::new(),
+    })
+}

@@ -500,7 +500,7 @@ pub struct OreProduct {
 }
 
 use crate::events::CollisionKind;
-use crate::neighbor::periodic_shift;
+use crate::neighbor::nearest_image;
 use crate::walls::WallContacts;
 use crate::world::{Contact, FREE, WallSlot, World, reorder};
 
@@ -666,12 +666,9 @@ impl World {
                 continue;
             }
             let j = if a == i { c } else { a };
-            let mut d = self.pos[j] - x0;
-            if let Some(l) = period {
-                // The partner's nearest image (a periodic drum: the pair may meet through the
-                // slice's boundary).
-                d.y += periodic_shift(d.y, l);
-            }
+            // The partner's nearest image (a periodic drum: the pair may meet through the slice's
+            // boundary).
+            let d = nearest_image(self.pos[j] - x0, period);
             let dist = d.length();
             let overlap = r0 + self.radius[j] - dist;
             if !self.pair_contacts[k].excluded && overlap > 0.0 && dist > 0.0 {

@@ -124,10 +124,7 @@ pub fn build_pairs_periodic(pos: &[DVec3], radius: &[f64], skin: f64, period_y: 
                         continue;
                     }
                     let reach = ri + rj + skin;
-                    let mut d = pos[i] - pos[ju];
-                    if let Some(l) = period_y {
-                        d.y += periodic_shift(d.y, l);
-                    }
+                    let d = nearest_image(pos[i] - pos[ju], period_y);
                     if d.length_squared() < reach * reach {
                         out.push(if i < ju { (i as u32, j) } else { (j, i as u32) });
                     }
@@ -143,6 +140,16 @@ pub fn build_pairs_periodic(pos: &[DVec3], radius: &[f64], skin: f64, period_y: 
 #[inline]
 pub fn periodic_shift(dy: f64, l: f64) -> f64 {
     -l * (dy / l).round()
+}
+
+/// The separation `d` of two points made that of their nearest images along a periodic y axis
+/// of period `period_y` (`d` itself without one).
+#[inline]
+pub fn nearest_image(mut d: DVec3, period_y: Option<f64>) -> DVec3 {
+    if let Some(l) = period_y {
+        d.y += periodic_shift(d.y, l);
+    }
+    d
 }
 
 #[cfg(test)]

@@ -30,7 +30,7 @@ use crate::contact::{ElasticMaterial, NormalModel, PairParams, compliance_share,
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
 use crate::mill::MillSpec;
-use crate::neighbor::periodic_shift;
+use crate::neighbor::nearest_image;
 use crate::walls::WallContacts;
 use crate::world::World;
 
@@ -268,13 +268,7 @@ impl OreMillSpec {
         };
         // In a periodic drum a ball near one end of the slice is near a site at the other.
         let period = w.period_y();
-        let apart = |b: DVec3, p: DVec3| {
-            let mut d = b - p;
-            if let Some(l) = period {
-                d.y += periodic_shift(d.y, l);
-            }
-            d.length_squared() > clear * clear
-        };
+        let apart = |b: DVec3, p: DVec3| nearest_image(b - p, period).length_squared() > clear * clear;
         let sites: Vec<DVec3> = crate::mill::insertion_lattice(r_in, m.length_m, d_max)
             .into_iter()
             .filter(|p| w.pos[..n_balls].iter().all(|b| apart(*b, *p)))

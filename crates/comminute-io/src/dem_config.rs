@@ -358,19 +358,7 @@ impl SceneBreakageConfig {
             ));
         }
         let sieves_m = match &b.sieves_mm {
-            Some(v) => {
-                let v = v
-                    .iter()
-                    .enumerate()
-                    .map(|(k, &x)| {
-                        crate::dwt_config::positive(path, &format!("breakage.sieves_mm[{k}]"), x).map(|x| x * 1e-3)
-                    })
-                    .collect::<Result<Vec<_>, _>>()?;
-                if v.is_empty() || v.windows(2).any(|w| w[0] >= w[1]) {
-                    return Err(key_err(path, "breakage.sieves_mm", "give sieve sizes in strictly increasing order"));
-                }
-                v
-            }
+            Some(v) => crate::ore_config::sieves_m(path, "breakage", v)?,
             None => crate::ore_config::sqrt2_sieves(d_max, cutoff_m),
         };
         let classes_per_octave = b.classes_per_octave.unwrap_or(4);
@@ -513,10 +501,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
                     "an STL drum (drum_stl) has its own shell and lifters: leave out the liner keys",
                 ));
             }
-            if !stl.is_absolute() {
-                let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-                m.drum_stl = Some(base.join(stl));
-            }
+            m.drum_stl = Some(crate::pbm_config::relative_to(path, stl));
         }
         if let Some(ore) = raw.ore {
             return Ok(DemConfig::OreMill(m, Box::new(ore)));
@@ -670,11 +655,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
             if !(scale.is_finite() && scale > 0.0) {
                 return Err(key_err(path, &key("stl_scale_m_per_unit"), format!("must be positive, got {scale}")));
             }
-            let file = if m.stl.is_absolute() {
-                m.stl.clone()
-            } else {
-                path.parent().map(Path::to_path_buf).unwrap_or_default().join(&m.stl)
-            };
+            let file = crate::pbm_config::relative_to(path, &m.stl);
             let bytes = std::fs::read(&file)
                 .map_err(|e| key_err(path, &key("stl"), format!("cannot read {}: {e}", file.display())))?;
             let mesh = TriMesh::from_stl_bytes(&bytes, scale)

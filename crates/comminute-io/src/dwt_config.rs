@@ -269,8 +269,7 @@ pub(crate) fn find_material(
     user: &[Material],
 ) -> Result<Material, IoError> {
     if let Some(f) = material_file {
-        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let file = if f.is_absolute() { f.to_path_buf() } else { base.join(f) };
+        let file = crate::pbm_config::relative_to(path, f);
         let list = crate::material_toml::read_materials(&file)?;
         let names: Vec<String> = list.iter().map(|m| m.name.clone()).collect();
         return list.into_iter().find(|m| m.name == name).ok_or_else(|| {

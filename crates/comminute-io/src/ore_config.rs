@@ -159,6 +159,19 @@ pub(crate) fn ore_model(
     Ok(OreSpec { material, t10, alpha, criterion })
 }
 
+/// The sieves of `table.sieves_mm` in m: positive and strictly increasing.
+pub(crate) fn sieves_m(path: &Path, table: &str, sieves_mm: &[f64]) -> Result<Vec<f64>, IoError> {
+    let v = sieves_mm
+        .iter()
+        .enumerate()
+        .map(|(k, &x)| positive(path, &format!("{table}.sieves_mm[{k}]"), x).map(|x| x * 1e-3))
+        .collect::<Result<Vec<_>, _>>()?;
+    if v.is_empty() || v.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(key_err(path, &format!("{table}.sieves_mm"), "give sieve sizes in strictly increasing order"));
+    }
+    Ok(v)
+}
+
 /// Sieves from just below `top_m` down to the cut-off in steps of sqrt(2), increasing (m).
 pub(crate) fn sqrt2_sieves(top_m: f64, cutoff_m: f64) -> Vec<f64> {
     let mut v = vec![top_m / 2f64.powf(0.25)];
@@ -233,17 +246,7 @@ pub fn ore_mill_spec(
     let grind_s = positive(path, "ore.grind_s", o.grind_s)?;
     let sample_every_s = positive(path, "ore.sample_every_s", o.sample_every_s.unwrap_or(grind_s / 5.0))?;
     let sieves_m = match &o.sieves_mm {
-        Some(s) => {
-            let v = s
-                .iter()
-                .enumerate()
-                .map(|(k, &x)| positive(path, &format!("ore.sieves_mm[{k}]"), x).map(|x| x * 1e-3))
-                .collect::<Result<Vec<_>, _>>()?;
-            if v.is_empty() || v.windows(2).any(|w| w[0] >= w[1]) {
-                return Err(key_err(path, "ore.sieves_mm", "give sieve sizes in strictly increasing order"));
-            }
-            v
-        }
+        Some(s) => sieves_m(path, "ore", s)?,
         None => {
             // sqrt(2) steps from just below the finest feed size down to the cut-off.
             sqrt2_sieves(d_min, cutoff_m)

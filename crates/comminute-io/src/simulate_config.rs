@@ -661,8 +661,7 @@ pub fn read_simulate_config(path: &Path) -> Result<SimulateConfig, IoError> {
 pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, IoError> {
     let raw: SimulateToml = parse_toml(path, text)?;
     check_version(path, raw.version)?;
-    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let resolve = |p: &PathBuf| if p.is_absolute() { p.clone() } else { base.join(p) };
+    let resolve = |p: &PathBuf| crate::pbm_config::relative_to(path, p);
     let mill = raw.mill.clone().unwrap_or_default();
     mill.validate(path, "mill")?;
     if mill.ball_sizes_mm.is_some() {

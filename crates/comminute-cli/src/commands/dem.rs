@@ -15,7 +15,7 @@ use comminute_dem::spectrum::liggghts_reference;
 use serde_json::json;
 
 use crate::Global;
-use crate::common::{json, num, progress_bar, progress_update, write_file};
+use crate::common::{json, num, progress_bar, progress_update, user_materials, write_file};
 
 /// DEM commands.
 #[derive(Subcommand, Debug)]
@@ -282,16 +282,27 @@ pub(crate) fn walls_vtu(w: &comminute_dem::world::World) -> Option<String> {
     Some(comminute_io::vtk::triangles_vtu(&v, &t))
 }
 
+/// A further point-data scalar of a snapshot: its name and its value for particle index `i`.
+pub(crate) type SnapshotScalar<'a> = (&'a str, &'a dyn Fn(usize) -> f64);
+
 /// Writes snapshot `k` of a world into `dir`: `particles_k.vtu` (in the order the particles were
-/// added, so that point k is the same particle in every snapshot: radius, velocity, material)
-/// and `{walls}_k.vtu` ([`walls_vtu`]).
-fn write_snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World, walls: &str) -> comminute_dem::Result<()> {
+/// added, so that point k is the same particle in every snapshot: radius, velocity, material and
+/// the `extra` scalars) and `{walls}_k.vtu` ([`walls_vtu`]).
+pub(crate) fn write_snapshot(
+    dir: &Path,
+    k: usize,
+    w: &comminute_dem::world::World,
+    walls: &str,
+    extra: &[SnapshotScalar<'_>],
+) -> comminute_dem::Result<()> {
     let order = w.indices_by_id();
     let pos: Vec<[f64; 3]> = order.iter().map(|&i| w.pos[i].to_array()).collect();
     let vel: Vec<[f64; 3]> = order.iter().map(|&i| w.vel[i].to_array()).collect();
     let radius: Vec<f64> = order.iter().map(|&i| w.radius[i]).collect();
     let material: Vec<u32> = order.iter().map(|&i| w.material[i]).collect();
-    let text = comminute_io::vtk::particles_vtu(&pos, &radius, &vel, &material);
+    let values: Vec<Vec<f64>> = extra.iter().map(|(_, f)| order.iter().map(|&i| f(i)).collect()).collect();
+    let scalars: Vec<(&str, &[f64])> = extra.iter().zip(&values).map(|((name, _), v)| (*name, v.as_slice())).collect();
+    let text = comminute_io::vtk::particles_vtu_with(&pos, &radius, &vel, &material, &scalars);
     let write = |name: String, text: &str| {
         comminute_io::vtk::write_vtu(&dir.join(name), text)
             .map_err(|e| comminute_dem::DemError::Observer(e.to_string()))
@@ -508,7 +519,7 @@ pub fn execute_mill(
                 Some(cp) => cp.snapshots.map_or_else(|| existing_snapshots(&dir), |n| n as usize),
             };
             let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
-                write_snapshot(&dir, k, w, "drum")?;
+                write_snapshot(&dir, k, w, "drum", &[])?;
                 k += 1;
                 Ok(())
             };
@@ -666,10 +677,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 // Resolved against the config file's folder by the parser.
                 spec.drum_mesh = Some(read_drum_stl(p, m.stl_scale_m_per_unit)?);
             }
-            let user = match &global.materials {
-                Some(p) => comminute_io::material_toml::read_materials(p)?,
-                None => Vec::new(),
-            };
+            let user = user_materials(global)?;
             let ore_spec = comminute_io::ore_config::ore_mill_spec(&a.config, &ore, spec, &user)?;
             let vtk = a.output.vtk_every_s.is_some();
             let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
@@ -691,11 +699,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 scene.threads = t;
             }
             if let Some(b) = &breakage {
-                let user = match &global.materials {
-                    Some(p) => comminute_io::material_toml::read_materials(p)?,
-                    None => Vec::new(),
-                };
-                scene.breakage = Some(b.resolve(&a.config, &scene, &user)?);
+                scene.breakage = Some(b.resolve(&a.config, &scene, &user_materials(global)?)?);
             }
             let start = match &a.resume {
                 Some(p) => Some(read_checkpoint::<comminute_dem::world::World>(
@@ -716,7 +720,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                     // A continued run numbers its snapshots on after those in the folder.
                     let mut k = if start.is_some() { existing_snapshots(&dir) } else { 0 };
                     let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
-                        write_snapshot(&dir, k, w, "walls")?;
+                        write_snapshot(&dir, k, w, "walls", &[])?;
                         k += 1;
                         Ok(())
                     };

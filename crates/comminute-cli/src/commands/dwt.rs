@@ -60,10 +60,7 @@ fn simulate(global: &Global, a: &SimulateArgs) -> Result<String> {
         return Ok(DEFAULT_DWT_TOML.to_string());
     }
     let t0 = Instant::now();
-    let user = match &global.materials {
-        Some(p) => comminute_io::material_toml::read_materials(p)?,
-        None => Vec::new(),
-    };
+    let user = crate::common::user_materials(global)?;
     let cfg = match &a.config {
         Some(p) => read_dwt_config(p, &user)?,
         None => parse_dwt_config(Path::new("<default>"), DEFAULT_DWT_TOML, &user)?,

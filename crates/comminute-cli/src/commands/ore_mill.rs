@@ -161,30 +161,12 @@ pub(crate) fn product_csv(sieves_m: &[f64], times: &[f64], passing: &[Vec<f64>])
 /// A VTK snapshot of the world: particles with their id, diameter (mm) and damage `1 - E / E0`
 /// (0 for unbreakable media), in the order of their ids (the run renumbers the particles in a
 /// spatial order; the fragments of a broken particle get new ids), and the drum.
-fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> Result<()> {
-    let order = w.indices_by_id();
-    let pos: Vec<[f64; 3]> = order.iter().map(|&i| w.pos[i].to_array()).collect();
-    let vel: Vec<[f64; 3]> = order.iter().map(|&i| w.vel[i].to_array()).collect();
-    let radius: Vec<f64> = order.iter().map(|&i| w.radius[i]).collect();
-    let material: Vec<u32> = order.iter().map(|&i| w.material[i]).collect();
-    let id: Vec<f64> = order.iter().map(|&i| f64::from(w.id(i))).collect();
-    let d_mm: Vec<f64> = radius.iter().map(|r| 2e3 * r).collect();
-    let damage: Vec<f64> = order
-        .iter()
-        .map(|&i| w.ore_strength(i).map_or(0.0, |s| 1.0 - s.fracture_energy_j_kg / s.initial_fracture_energy_j_kg))
-        .collect();
-    let text = comminute_io::vtk::particles_vtu_with(
-        &pos,
-        &radius,
-        &vel,
-        &material,
-        &[("id", &id), ("diameter_mm", &d_mm), ("damage", &damage)],
-    );
-    comminute_io::vtk::write_vtu(&dir.join(format!("particles_{k:05}.vtu")), &text)?;
-    if let Some(text) = crate::commands::dem::walls_vtu(w) {
-        comminute_io::vtk::write_vtu(&dir.join(format!("drum_{k:05}.vtu")), &text)?;
-    }
-    Ok(())
+fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> comminute_dem::Result<()> {
+    let id = |i: usize| f64::from(w.id(i));
+    let d_mm = |i: usize| 2e3 * w.radius[i];
+    let damage =
+        |i: usize| w.ore_strength(i).map_or(0.0, |s| 1.0 - s.fracture_energy_j_kg / s.initial_fracture_energy_j_kg);
+    crate::commands::dem::write_snapshot(dir, k, w, "drum", &[("id", &id), ("diameter_mm", &d_mm), ("damage", &damage)])
 }
 
 /// Reads an ore-mill checkpoint written by `--checkpoint`.
@@ -228,7 +210,7 @@ pub fn execute_ore_mill(
     let mut k = start.as_ref().map_or(0, |cp| cp.samples.len());
     let mut observe = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
         if let Some(d) = &vtk_dir {
-            snapshot(d, k, w).map_err(|e| comminute_dem::DemError::Observer(format!("{e:#}")))?;
+            snapshot(d, k, w)?;
         }
         k += 1;
         Ok(())
