@@ -164,6 +164,34 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
     Ok(())
 }
 
+/// Starts the output folder `out` of a run (see `comminute_io::outdir`): the run writes into
+/// the returned folder's `path()` and calls `finish` at the end; until then `out` stays as it
+/// was. `inputs`: the run's input files (the `--materials` file is added), which may not lie in
+/// `out`; `keep`: entries of `out` that outlive a run (a DEM cache).
+pub fn begin_output(
+    global: &Global,
+    out: &Path,
+    inputs: &[Option<&Path>],
+    keep: &[&str],
+) -> Result<comminute_io::outdir::OutputDir> {
+    let mut all: Vec<&Path> = inputs.iter().flatten().copied().collect();
+    all.extend(global.materials.as_deref());
+    Ok(comminute_io::outdir::OutputDir::begin(out, &all, keep)?)
+}
+
+/// The entry of the output folder `out` that holds `cache` when the cache lies in it (kept
+/// across runs by `finish`), e.g. `dem-cache` for the default `OUT/dem-cache`.
+pub fn cache_entry(out: &Path, cache: &Path) -> Option<String> {
+    cache.strip_prefix(out).ok()?.components().next().map(|c| c.as_os_str().to_string_lossy().into_owned())
+}
+
+/// Refuses a single output file (a checkpoint, a CSV) that is one of the run's inputs.
+pub fn check_output_file(global: &Global, out: &Path, inputs: &[Option<&Path>], what: &str) -> Result<()> {
+    let mut all: Vec<&Path> = inputs.iter().flatten().copied().collect();
+    all.extend(global.materials.as_deref());
+    Ok(comminute_io::outdir::check_not_input(out, &all, what)?)
+}
+
 /// The user's materials of `--materials` (none without it), searched before the built-in
 /// library.
 pub fn user_materials(global: &Global) -> Result<Vec<Material>> {

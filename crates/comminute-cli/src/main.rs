@@ -17,6 +17,8 @@ use clap::{Parser, Subcommand};
 
 mod commands;
 mod common;
+#[cfg(test)]
+mod fuzz;
 
 /// Comminution simulator: breakage characterisation, population balances, DEM and the
 /// mechanistic ball mill model.
@@ -106,10 +108,11 @@ pub struct Global {
     pub json: bool,
 }
 
-fn main() -> ExitCode {
-    let cli = Cli::parse();
+/// Runs the command of a parsed command line (the whole work of `main`, in-process for the
+/// tests): the text to print, or the error.
+fn dispatch(cli: Cli) -> anyhow::Result<String> {
     let global = Global { materials: cli.materials, json: cli.json };
-    let result = match cli.command {
+    match cli.command {
         Command::Simulate(a) => commands::simulate::run(&global, &a),
         Command::Sweep(a) => commands::sweep::run(&global, &a),
         Command::Run(a) => commands::run::run(&global, &a),
@@ -124,7 +127,19 @@ fn main() -> ExitCode {
         Command::Power { command } => commands::power::run(&global, &command),
         Command::Validate { command } => commands::validate::run(&global, &command),
         Command::Abrasion { command } => commands::abrasion::run(&global, &command),
-    };
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    // Ctrl-C: no output folder or file is left half-written (the staging folders and temporary
+    // files of the run are removed), and the exit status says it was interrupted.
+    let _ = ctrlc::set_handler(|| {
+        comminute_io::outdir::remove_all_staging();
+        eprintln!("interrupted: the run's partial output was removed");
+        std::process::exit(130);
+    });
+    let result = dispatch(cli);
     match result {
         Ok(text) => {
             print!("{text}");

@@ -74,4 +74,13 @@ pub enum IoError {
         /// The parser's message, with line, column and key.
         message: String,
     },
+    /// An output file or folder cannot be written where asked (it is an input of the run, a
+    /// folder of other files, or a finished folder's manifest disagrees with its files).
+    #[error("{path}: {message}")]
+    Output {
+        /// The output path.
+        path: PathBuf,
+        /// What is wrong and what to do.
+        message: String,
+    },
 }

@@ -29,6 +29,7 @@ pub mod error;
 pub mod labdata;
 pub mod material_toml;
 pub mod ore_config;
+pub mod outdir;
 pub mod pbm_config;
 pub mod simulate_config;
 pub mod table;

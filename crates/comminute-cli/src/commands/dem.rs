@@ -15,7 +15,11 @@ use comminute_dem::spectrum::liggghts_reference;
 use serde_json::json;
 
 use crate::Global;
-use crate::common::{json, num, progress_bar, progress_update, user_materials, write_file};
+use comminute_io::outdir::OutputDir;
+
+use crate::common::{
+    begin_output, check_output_file, json, num, progress_bar, progress_update, user_materials, write_file,
+};
 
 /// DEM commands.
 #[derive(Subcommand, Debug)]
@@ -448,7 +452,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         record_drum_stl(&mut mill_json, p, a.stl_scale, mesh);
     }
     let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
-    execute_mill(global, &spec, &a.output, &mill_json, files)
+    execute_mill(global, &spec, &a.output, &mill_json, files, &[a.drum_stl.as_deref()])
 }
 
 /// The checkpoint files of a mill run: the state to continue from, and the file to write the
@@ -478,6 +482,33 @@ fn existing_snapshots(dir: &Path) -> usize {
     })
 }
 
+/// Carries the snapshots `0..k` of the runs that a resumed run continues (the files
+/// `vtk/particles_NNNNN.vtu` and `vtk/{walls}_NNNNN.vtu` of the earlier folder) over into its
+/// output folder; those of later numbers, from runs it does not continue, are not.
+pub(crate) fn carry_snapshots(od: &OutputDir, walls: &str, k: usize) -> Result<()> {
+    for i in 0..k {
+        for stem in ["particles", walls] {
+            od.carry_over(Path::new(&format!("vtk/{stem}_{i:05}.vtu")))?;
+        }
+    }
+    Ok(())
+}
+
+/// Where a run writes `--checkpoint`: refused when it is an input of the run (other than the
+/// checkpoint it continues, which is read before it is replaced); in the staging folder when it
+/// lies in the output folder (it is part of the output).
+pub(crate) fn checkpoint_path(
+    global: &Global,
+    files: CheckpointFiles<'_>,
+    inputs: &[Option<&Path>],
+    od: Option<&OutputDir>,
+) -> Result<Option<PathBuf>> {
+    let Some(p) = files.checkpoint else { return Ok(None) };
+    let others: Vec<Option<&Path>> = inputs.iter().copied().filter(|i| *i != files.resume).collect();
+    check_output_file(global, p, &others, "checkpoint")?;
+    Ok(Some(od.map_or_else(|| p.to_path_buf(), |od| od.place(p))))
+}
+
 /// Reads a checkpoint written by `--checkpoint` (JSON); `what` completes "FILE: not ..." when
 /// it is not one of this kind.
 pub(crate) fn read_checkpoint<T: serde::de::DeserializeOwned>(p: &Path, what: &str) -> Result<T> {
@@ -491,33 +522,39 @@ fn read_mill_checkpoint(p: &Path) -> Result<MillCheckpoint> {
 }
 
 /// Runs a mill and writes/prints its results (shared by `dem mill` and `dem run`); `mill_json`
-/// describes the mill in the summary; `files` the checkpoint to continue from and to write.
+/// describes the mill in the summary; `files` the checkpoint to continue from and to write;
+/// `inputs` the run's other input files (none may lie in the output folder).
 pub fn execute_mill(
     global: &Global,
     spec: &MillSpec,
     o: &OutputArgs,
     mill_json: &serde_json::Value,
     files: CheckpointFiles<'_>,
+    inputs: &[Option<&Path>],
 ) -> Result<String> {
     let start = files.resume.map(read_mill_checkpoint).transpose()?;
-    if let Some(out) = &o.out {
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    }
+    let mut all_inputs = inputs.to_vec();
+    all_inputs.push(files.resume);
+    let od = o.out.as_deref().map(|out| begin_output(global, out, &all_inputs, &[])).transpose()?;
+    let checkpoint = checkpoint_path(global, files, &all_inputs, od.as_ref())?;
     let bar = progress_bar("", o.quiet);
     let mut progress = |f: f64| progress_update(&bar, f);
-    let r = match (o.vtk_every_s, &o.out) {
-        (Some(every), Some(out)) => {
+    let r = match (o.vtk_every_s, &od) {
+        (Some(every), Some(od)) => {
             if !(every.is_finite() && every > 0.0) {
                 bail!("--vtk-every-s must be positive, got {every}");
             }
-            let dir = out.join("vtk");
+            let dir = od.path().join("vtk");
             std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
             // A continued run numbers its snapshots on after those of the runs before it (as its
-            // checkpoint counts them; a checkpoint of an older version: after those in the folder).
-            let mut k = match &start {
+            // checkpoint counts them; a checkpoint of an older version: after those in the
+            // folder), and carries those over into its folder.
+            let k = match &start {
                 None => 0,
-                Some(cp) => cp.snapshots.map_or_else(|| existing_snapshots(&dir), |n| n as usize),
+                Some(cp) => cp.snapshots.map_or_else(|| existing_snapshots(&od.target().join("vtk")), |n| n as usize),
             };
+            carry_snapshots(od, "drum", k)?;
+            let mut k = k;
             let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
                 write_snapshot(&dir, k, w, "drum", &[])?;
                 k += 1;
@@ -531,16 +568,18 @@ pub fn execute_mill(
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    if let Some(p) = files.checkpoint {
+    if let Some(p) = &checkpoint {
         write_file(p, &serde_json::to_string(&r.checkpoint)?)?;
     }
     let sum = summary(&r, mill_json);
-    if let Some(out) = &o.out {
+    if let Some(od) = od {
+        let out = od.path();
         write_file(&out.join("spectrum.csv"), &r.spectrum.csv(&r.spectrum.default_grid()))?;
         if o.collisions {
             write_file(&out.join("collisions.csv"), &collisions_csv(&r.events))?;
         }
         write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
+        od.finish("dem")?;
     }
     if global.json {
         return json(&sum);
@@ -668,7 +707,14 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 spec.drum_mesh = Some(mesh);
             }
             let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
-            execute_mill(global, &spec, &a.output, &mill_json, files)
+            execute_mill(
+                global,
+                &spec,
+                &a.output,
+                &mill_json,
+                files,
+                &[Some(a.config.as_path()), m.drum_stl.as_deref()],
+            )
         }
         DemConfig::OreMill(m, ore) => {
             let mut spec = crate::commands::simulate::mill_spec(&m);
@@ -681,13 +727,17 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             let ore_spec = comminute_io::ore_config::ore_mill_spec(&a.config, &ore, spec, &user)?;
             let vtk = a.output.vtk_every_s.is_some();
             let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
+            let inputs = [Some(a.config.as_path()), m.drum_stl.as_deref(), a.resume.as_deref()];
+            let od = a.output.out.as_deref().map(|out| begin_output(global, out, &inputs, &[])).transpose()?;
+            let checkpoint = checkpoint_path(global, files, &inputs, od.as_ref())?;
             let sum = crate::commands::ore_mill::execute_ore_mill(
                 &ore_spec,
-                a.output.out.as_deref(),
+                od,
                 a.output.quiet,
                 vtk,
                 a.output.collisions,
-                files,
+                checkpoint.as_deref(),
+                files.resume,
             )?;
             if global.json {
                 return json(&sum);
@@ -708,17 +758,24 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 )?),
                 None => None,
             };
+            let inputs = [Some(a.config.as_path()), a.resume.as_deref()];
+            let od = a.output.out.as_deref().map(|out| begin_output(global, out, &inputs, &[])).transpose()?;
+            let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
+            let checkpoint = checkpoint_path(global, files, &inputs, od.as_ref())?;
             let bar = progress_bar("", a.output.quiet);
             let mut progress = |f: f64| progress_update(&bar, f);
-            let r = match (a.output.vtk_every_s, &a.output.out) {
-                (Some(every), Some(out)) => {
+            let r = match (a.output.vtk_every_s, &od) {
+                (Some(every), Some(od)) => {
                     if !(every.is_finite() && every > 0.0) {
                         bail!("--vtk-every-s must be positive, got {every}");
                     }
-                    let dir = out.join("vtk");
+                    let dir = od.path().join("vtk");
                     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-                    // A continued run numbers its snapshots on after those in the folder.
-                    let mut k = if start.is_some() { existing_snapshots(&dir) } else { 0 };
+                    // A continued run numbers its snapshots on after those in the folder, and
+                    // carries those over into its folder.
+                    let k = if start.is_some() { existing_snapshots(&od.target().join("vtk")) } else { 0 };
+                    carry_snapshots(od, "walls", k)?;
+                    let mut k = k;
                     let mut snap = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
                         write_snapshot(&dir, k, w, "walls", &[])?;
                         k += 1;
@@ -732,7 +789,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             if let Some(b) = &bar {
                 b.finish_and_clear();
             }
-            if let Some(p) = &a.checkpoint {
+            if let Some(p) = &checkpoint {
                 write_file(p, &serde_json::to_string(&r.world)?)?;
             }
             let s = &r.spectrum;
@@ -776,8 +833,8 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                     "passing_end": b.product_end.passing,
                 })),
             });
-            if let Some(out) = &a.output.out {
-                std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+            if let Some(od) = od {
+                let out = od.path();
                 write_file(&out.join("spectrum.csv"), &s.csv(&s.default_grid()))?;
                 if let (Some(b), Some(sb)) = (&r.breakage, &scene.breakage) {
                     use crate::commands::ore_mill::{breakage_csv, product_csv};
@@ -790,6 +847,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                     write_file(&out.join("collisions.csv"), &collisions_csv(&r.events))?;
                 }
                 write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
+                od.finish("dem run")?;
             }
             if global.json {
                 return json(&sum);

@@ -70,7 +70,7 @@ fn simulate(global: &Global, a: &SimulateArgs) -> Result<String> {
         Some(n) => n,
         None => rayon::current_num_threads(),
     };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let od = crate::common::begin_output(global, &a.out, &[a.config.as_deref()], &[])?;
     let bar =
         spinner(&format!("drop-weight series: {} tests on {threads} threads", cfg.n_tests()), a.quiet || global.json);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("thread pool")?;
@@ -82,12 +82,13 @@ fn simulate(global: &Global, a: &SimulateArgs) -> Result<String> {
     }
     let wall_s = t0.elapsed().as_secs_f64();
     let summary = summary_json(&cfg, &series, threads, wall_s);
-    write_file(&a.out.join("tests.csv"), &tests_csv(&series.tests))?;
+    write_file(&od.path().join("tests.csv"), &tests_csv(&series.tests))?;
     let c = chart(&cfg, &series);
-    write_file(&a.out.join("t10-ecs.svg"), &render_svg(&c, 900, 560)?)?;
-    comminute_io::atomic::write_atomic(&a.out.join("t10-ecs.png"), &render_png(&c, 900, 560)?)?;
-    write_file(&a.out.join("config.toml"), &cfg.text)?;
-    write_file(&a.out.join("summary.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))?;
+    write_file(&od.path().join("t10-ecs.svg"), &render_svg(&c, 900, 560)?)?;
+    comminute_io::atomic::write_atomic(&od.path().join("t10-ecs.png"), &render_png(&c, 900, 560)?)?;
+    write_file(&od.path().join("config.toml"), &cfg.text)?;
+    write_file(&od.path().join("summary.json"), &(serde_json::to_string_pretty(&summary)? + "\n"))?;
+    od.finish("dwt simulate")?;
     if global.json {
         return json(&summary);
     }

@@ -16,8 +16,8 @@ use comminute_mechanistic::spectrum::{CollisionEnvironment, CollisionType, Conta
 use comminute_report::{Chart, Series, render_svg};
 use serde_json::json;
 
-use crate::commands::dem::CheckpointFiles;
 use crate::common::{progress_bar, progress_update, write_file};
+use comminute_io::outdir::OutputDir;
 
 /// The population-balance prediction on the DEM's sieves.
 pub struct PbmPrediction {
@@ -174,40 +174,42 @@ fn read_checkpoint(p: &Path) -> Result<OreMillCheckpoint> {
     crate::commands::dem::read_checkpoint(p, "an ore-mill checkpoint written by `dem run --checkpoint`")
 }
 
-/// Runs the grind (or continues it from `files.resume` for the grinding time of `spec`),
-/// compares with the population balance, writes the outputs into `out` (and VTK snapshots at
-/// the sampling times into `out/vtk` when `vtk`, numbered on from those of the run continued;
-/// the media's collision events of the whole grind into `out/collisions.csv` when `collisions`)
-/// and the checkpoint to `files.checkpoint`, and returns the summary.
+/// Runs the grind (or continues it from the checkpoint `resume` for the grinding time of
+/// `spec`), compares with the population balance, writes the outputs into the output folder
+/// `od` and finishes it (VTK snapshots at the sampling times into `vtk/` when `vtk`, numbered on
+/// from those of the run continued, which are carried over; the media's collision events of the
+/// whole grind into `collisions.csv` when `collisions`), writes the checkpoint to `checkpoint`,
+/// and returns the summary.
 pub fn execute_ore_mill(
     spec: &OreMillSpec,
-    out: Option<&Path>,
+    od: Option<OutputDir>,
     quiet: bool,
     vtk: bool,
     collisions: bool,
-    files: CheckpointFiles<'_>,
+    checkpoint: Option<&Path>,
+    resume: Option<&Path>,
 ) -> Result<serde_json::Value> {
-    if collisions && out.is_none() {
+    if collisions && od.is_none() {
         bail!("--collisions needs --out DIR");
     }
-    let start = files.resume.map(read_checkpoint).transpose()?;
-    if let Some(out) = out {
-        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    }
+    let start = resume.map(read_checkpoint).transpose()?;
     if spec.sieves_m.windows(2).any(|w| w[0] >= w[1]) {
         bail!("[ore] sieves_mm must increase strictly");
     }
-    let vtk_dir = match (vtk, out) {
-        (true, Some(out)) => {
-            let d = out.join("vtk");
+    let k0 = start.as_ref().map_or(0, |cp| cp.samples.len());
+    let vtk_dir = match (vtk, &od) {
+        (true, Some(od)) => {
+            let d = od.path().join("vtk");
             std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+            // The snapshots of the runs this one continues come along.
+            crate::commands::dem::carry_snapshots(od, "drum", k0)?;
             Some(d)
         }
         (true, None) => bail!("VTK snapshots need --out DIR"),
         (false, _) => None,
     };
     let bar = progress_bar("grinding", quiet);
-    let mut k = start.as_ref().map_or(0, |cp| cp.samples.len());
+    let mut k = k0;
     let mut observe = |w: &comminute_dem::world::World| -> comminute_dem::Result<()> {
         if let Some(d) = &vtk_dir {
             snapshot(d, k, w)?;
@@ -248,7 +250,8 @@ pub fn execute_ore_mill(
         "pbm_skipped": pbm.skipped,
         "particle_steps_per_s": r.samples.iter().skip(1).map(|s| json!({"time_s": s.time_s, "particles": s.particles, "particle_steps_per_s": s.particle_steps_per_s})).collect::<Vec<_>>(),
     });
-    if let Some(out) = out {
+    if let Some(od) = &od {
+        let out = od.path();
         write_file(&out.join("product.csv"), &product_csv(&spec.sieves_m, &times, &dem))?;
         if !pbm.passing.is_empty() {
             write_file(&out.join("pbm-product.csv"), &product_csv(&spec.sieves_m, &times, &pbm.passing))?;
@@ -276,8 +279,11 @@ pub fn execute_ore_mill(
         write_file(&out.join("index.html"), &html_report(&sum, &sieves_mm, &times, &dem, &pbm, svg))?;
         write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
     }
-    if let Some(p) = files.checkpoint {
+    if let Some(p) = checkpoint {
         write_file(p, &serde_json::to_string(&r.checkpoint())?)?;
+    }
+    if let Some(od) = od {
+        od.finish("dem run (ore mill)")?;
     }
     Ok(sum)
 }

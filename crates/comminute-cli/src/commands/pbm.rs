@@ -104,7 +104,17 @@ fn p80_mm(sieves: &comminute_core::SieveSeries, w: &[f64]) -> Option<f64> {
     SizeDistribution::from_retained(sieves.clone(), frac).ok()?.percent_passing_size(80.0).ok().map(|x| x * 1e3)
 }
 
+/// Refuses an `--output` CSV that is the configuration or the materials file (checked before
+/// the computing).
+fn check_output(global: &Global, a: &BatchArgs) -> Result<()> {
+    match &a.output {
+        Some(p) => crate::common::check_output_file(global, p, &[Some(a.config.as_path())], "output CSV"),
+        None => Ok(()),
+    }
+}
+
 fn batch(global: &Global, a: &BatchArgs) -> Result<String> {
+    check_output(global, a)?;
     let look = lookup(global);
     let cfg = read_batch_config(&a.config, &look)?;
     let rates: Vec<f64> =
@@ -172,6 +182,7 @@ fn t_per_h(kg_s: f64) -> f64 {
 }
 
 fn continuous(global: &Global, a: &BatchArgs) -> Result<String> {
+    check_output(global, a)?;
     let look = lookup(global);
     let cfg = read_continuous_config(&a.config, &look)?;
     if cfg.circuit.is_some() {
@@ -297,6 +308,7 @@ fn continuous(global: &Global, a: &BatchArgs) -> Result<String> {
 }
 
 fn circuit(global: &Global, a: &BatchArgs) -> Result<String> {
+    check_output(global, a)?;
     let look = lookup(global);
     let cfg = read_continuous_config(&a.config, &look)?;
     let Some((curve, configuration)) = &cfg.circuit else {

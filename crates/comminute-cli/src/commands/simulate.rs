@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::Global;
-use crate::common::{find_material, json, num, progress_bar, progress_update};
+use crate::common::{begin_output, find_material, json, num, progress_bar, progress_update};
 
 /// Options of `simulate`.
 #[derive(Args, Debug)]
@@ -498,6 +498,14 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
         None => parse_simulate_config(Path::new("<default>"), DEFAULT_SIMULATE_TOML)?,
     };
     let mat = material(global, &cfg, &cfg.material)?;
+    // The output folder is staged before the computing starts (an unwritable --out fails now).
+    let spectra = match &cfg.environment {
+        EnvironmentSource::Tables { ball_ball, ball_wall, .. } => {
+            [ball_ball.as_ref().map(|t| t.0.as_path()), ball_wall.as_ref().map(|t| t.0.as_path())]
+        }
+        EnvironmentSource::Dem => [None, None],
+    };
+    let od = begin_output(global, &a.out, &[a.config.as_deref(), spectra[0], spectra[1]], &[])?;
     let dem = match cfg.environment {
         EnvironmentSource::Dem => {
             // One mill: all cores (a sweep runs its mills one per core instead).
@@ -509,9 +517,8 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
     let (env, power_w) = environment(&cfg, dem.as_ref())?;
     let holdup = holdup_kg(&cfg, &cfg.mill, &mat)?;
     let mech = mechanistic(&cfg, &mat, &env, holdup)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let summary = crate::commands::simulate_report::write_outputs(
-        &a.out,
+        od.path(),
         &cfg,
         &mat,
         dem.as_ref(),
@@ -520,6 +527,7 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
         &mech,
         t_start.elapsed().as_secs_f64(),
     )?;
+    od.finish("simulate")?;
     if global.json {
         return json(&summary);
     }

@@ -66,12 +66,15 @@ pub fn cached_dem(mill: &MillToml, cache: &Path) -> Result<(DemRecord, bool)> {
 
 /// One grid point: the mill and the material.
 #[derive(Debug, Clone)]
-struct Point {
-    mill: MillToml,
-    material: String,
+pub(crate) struct Point {
+    /// The mill.
+    pub(crate) mill: MillToml,
+    /// The material's name.
+    pub(crate) material: String,
 }
 
-fn grid(cfg: &SimulateConfig) -> Result<Vec<Point>> {
+/// The grid points of a `[sweep]`, in the order of its tables.
+pub(crate) fn grid(cfg: &SimulateConfig) -> Result<Vec<Point>> {
     let Some(sw) = &cfg.sweep else { bail!("{}: no [sweep] table", cfg.path.display()) };
     let base = &cfg.mill;
     let speeds = sw.speed_fraction.clone().unwrap_or(vec![base.speed_fraction]);
@@ -136,6 +139,9 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         material(global, &cfg, &p.material)?;
     }
     let cache = a.cache.clone().unwrap_or_else(|| a.out.join("dem-cache"));
+    let keep = crate::common::cache_entry(&a.out, &cache);
+    let od =
+        crate::common::begin_output(global, &a.out, &[Some(a.config.as_path())], &[keep.as_deref().unwrap_or("")])?;
     std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
     // Unique mills, the reference first.
     let mut mills: Vec<MillToml> = vec![cfg.mill.clone()];
@@ -291,13 +297,12 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         }
         rows.push(row);
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut csv = header.join(",") + "\n";
     for r in &rows {
         csv.push_str(&r.join(","));
         csv.push('\n');
     }
-    write_file(&a.out.join("sweep.csv"), &csv)?;
+    write_file(&od.path().join("sweep.csv"), &csv)?;
     let summary = json!({
         "reference": {"mill": cfg.mill, "S1_per_min": refs.iter().map(|(m, r)| json!({"material": m, "S1_per_min": s1(r), "austin_S1_per_min": austin_s1(r)})).collect::<Vec<_>>()},
         "points": json_rows,
@@ -305,7 +310,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         "dem_cached": dems.iter().filter(|d| d.1).count(),
         "wall_s": t0.elapsed().as_secs_f64(),
     });
-    write_file(&a.out.join("sweep.json"), &serde_json::to_string_pretty(&summary)?)?;
+    write_file(&od.path().join("sweep.json"), &serde_json::to_string_pretty(&summary)?)?;
     // S1 against the specific power, per material.
     let mut chart = Chart::new("S1 against the specific power", "P/M [kW/t]", "S1 [1/min]");
     for m in &materials {
@@ -314,9 +319,9 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     }
     let svg = match render_svg(&chart, 900, 560) {
         Ok(svg) => {
-            write_file(&a.out.join("s1_vs_specific_power.svg"), &svg)?;
+            write_file(&od.path().join("s1_vs_specific_power.svg"), &svg)?;
             comminute_io::atomic::write_atomic(
-                &a.out.join("s1_vs_specific_power.png"),
+                &od.path().join("s1_vs_specific_power.png"),
                 &render_png(&chart, 900, 560)?,
             )?;
             Some(svg)
@@ -366,7 +371,8 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
             blocks,
         }],
     };
-    write_file(&a.out.join("index.html"), &render_html(&report))?;
+    write_file(&od.path().join("index.html"), &render_html(&report))?;
+    od.finish("sweep")?;
     if global.json {
         return json(&summary);
     }

@@ -347,6 +347,8 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
     let mut mills = plan.mills();
     mills.sort_by(|x, y| dem_cost(y).total_cmp(&dem_cost(x)));
     let cache = a.cache.clone().unwrap_or_else(|| a.out.join("dem-cache"));
+    let keep = crate::common::cache_entry(&a.out, &cache);
+    let od = crate::common::begin_output(global, &a.out, &[], &[keep.as_deref().unwrap_or("")])?;
     std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
     let quiet = a.quiet || global.json;
     if !quiet {
@@ -385,8 +387,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
         })
         .collect::<Result<_>>()?;
     let res = Results { dems: &dems, cases: &cases, outcomes: &outcomes };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let out = &a.out;
+    let out = od.path();
     let mut verdicts: Vec<Verdict> = Vec::new();
     let mut sections: Vec<Section> = Vec::new();
     let mut figures_json = serde_json::Map::new();
@@ -1008,6 +1009,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
     all_sections.extend(sections);
     let report = Report { title: "comminute validate ct13".into(), subtitle: headline.clone(), sections: all_sections };
     write_file(&out.join("index.html"), &render_html(&report))?;
+    let out = od.finish("validate ct13")?;
     if global.json {
         return json(&summary);
     }
