@@ -71,6 +71,17 @@ pub enum CoreError {
     /// A requested item (material, percentile, ...) does not exist.
     #[error("{0}")]
     NotFound(String),
+    /// A count (size classes, repeats, mixers, time points, ...) above its limit, refused before
+    /// anything is allocated for it (see [`crate::limits`]).
+    #[error("{what} = {value} is above the limit of {max}")]
+    TooLarge {
+        /// Name of the count.
+        what: String,
+        /// The count asked for.
+        value: u64,
+        /// The largest count accepted.
+        max: u64,
+    },
 }
 
 /// Checks that `value` is finite, naming it `what` in the error.
@@ -82,6 +93,18 @@ pub fn finite(what: &str, value: f64) -> Result<f64, CoreError> {
 pub fn positive(what: &str, value: f64) -> Result<f64, CoreError> {
     finite(what, value)?;
     if value > 0.0 { Ok(value) } else { Err(CoreError::NotPositive { what: what.to_string(), value }) }
+}
+
+/// Checks a count given by the user (`what` names it) against its limit `max` before anything is
+/// sized by it: a count above the limit is [`CoreError::TooLarge`], so that an absurd number
+/// (say `2^64 - 1` classes) is an error instead of an allocation of gigabytes or a capacity
+/// overflow. The limits of the library are in [`crate::limits`].
+pub fn bounded_count(what: &str, value: usize, max: usize) -> Result<usize, CoreError> {
+    if value <= max {
+        Ok(value)
+    } else {
+        Err(CoreError::TooLarge { what: what.to_string(), value: value as u64, max: max as u64 })
+    }
 }
 
 /// Checks that `value` is finite and within `[min, max]`.

@@ -31,6 +31,7 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod limits;
 pub mod material;
 pub mod psd;
 pub mod regression;

@@ -9,7 +9,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{CoreError, positive};
+use crate::error::{CoreError, bounded_count, positive};
+use crate::limits::MAX_CLASSES;
 
 /// The ratio of the Tyler / ISO 565 R20/3 "root two" series.
 pub const RATIO_SQRT2: f64 = std::f64::consts::SQRT_2;
@@ -23,9 +24,10 @@ pub struct SieveSeries {
 }
 
 impl SieveSeries {
-    /// An explicit list of sieve sizes (m), coarsest first. At least two sieves, all positive,
-    /// finite and strictly decreasing.
+    /// An explicit list of sieve sizes (m), coarsest first. At least two sieves and at most
+    /// [`MAX_CLASSES`], all positive, finite and strictly decreasing.
     pub fn explicit(sizes_m: Vec<f64>) -> Result<Self, CoreError> {
+        bounded_count("number of sieves (classes)", sizes_m.len(), MAX_CLASSES)?;
         if sizes_m.len() < 2 {
             return Err(CoreError::InsufficientData(format!(
                 "a sieve series needs at least 2 sieves, got {}",
@@ -41,8 +43,10 @@ impl SieveSeries {
         Ok(Self { sizes_m })
     }
 
-    /// `count` sieves from `top_m` down, each `ratio` (> 1) times smaller than the one above.
+    /// `count` sieves from `top_m` down, each `ratio` (> 1) times smaller than the one above;
+    /// `count` is checked against [`MAX_CLASSES`] before the list is allocated.
     pub fn geometric(top_m: f64, ratio: f64, count: usize) -> Result<Self, CoreError> {
+        bounded_count("number of sieves (classes)", count, MAX_CLASSES)?;
         positive("top size", top_m)?;
         positive("sieve ratio", ratio)?;
         if ratio <= 1.0 {
@@ -108,6 +112,21 @@ impl SieveSeries {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn absurd_class_counts_are_refused_before_allocating() {
+        // 2^64 - 1 overflowed the capacity and 2^32 allocated 32 GiB before this check.
+        for count in [usize::MAX, 1usize << 32, MAX_CLASSES + 1] {
+            let e = SieveSeries::geometric(4.75e-3, RATIO_SQRT2, count).unwrap_err();
+            assert_eq!(
+                e,
+                CoreError::TooLarge { what: "number of sieves (classes)".into(), value: count as u64, max: 1000 }
+            );
+            assert!(e.to_string().contains(&format!("{count} is above the limit of 1000")), "{e}");
+        }
+        assert_eq!(SieveSeries::geometric(1.0, 1.01, MAX_CLASSES).unwrap().n_classes(), MAX_CLASSES);
+        assert!(SieveSeries::explicit((0..=MAX_CLASSES).map(|k| 1.0 / (k + 1) as f64).collect()).is_err());
+    }
 
     #[test]
     fn geometric_series_sizes_and_means() {
