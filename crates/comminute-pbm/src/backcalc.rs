@@ -324,7 +324,7 @@ pub fn predict_batch(
 ) -> Result<Vec<Vec<f64>>> {
     let rates = Selection::Austin(*selection).rates(sieves);
     let model = BatchGrinding::from_breakage(&rates, breakage)?;
-    Ok(model.solve(feed)?.at_times(times_s))
+    Ok(model.solve(feed)?.at_times_unchecked(times_s))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -676,7 +676,7 @@ impl Model<'_> {
                 BatchGrinding::from_breakage(&rates, &m)?
             }
         };
-        Ok(model.solve(&self.data.feed)?.at_times(&self.data.times_s))
+        Ok(model.solve(&self.data.feed)?.at_times_unchecked(&self.data.times_s))
     }
 
     fn residuals(&self, t: &[f64; 8]) -> Vec<f64> {

@@ -20,7 +20,7 @@ use comminute_core::CoreError;
 use comminute_core::error::finite;
 use nalgebra034::{DMatrix, DVector};
 
-use crate::error::Result;
+use crate::error::{Result, check_mass_balance};
 
 /// Tolerance on breakage-matrix column sums.
 pub const COLUMN_SUM_TOLERANCE: f64 = 1e-9;
@@ -250,9 +250,26 @@ impl BatchSolution {
         }
     }
 
-    /// The size distribution at each time of `times_s`.
-    pub fn at_times(&self, times_s: &[f64]) -> Vec<Vec<f64>> {
+    /// The size distribution at each time of `times_s` as [`BatchSolution::at`] gives it (NaN
+    /// where rates x time overflow): for fits, whose trial parameters may be absurd and whose
+    /// objective handles a NaN.
+    pub(crate) fn at_times_unchecked(&self, times_s: &[f64]) -> Vec<Vec<f64>> {
         times_s.iter().map(|&t| self.at(t)).collect()
+    }
+
+    /// The size distribution at each time of `times_s`, each checked: finite and conserving the
+    /// feed's mass within [`crate::error::MASS_BALANCE_TOLERANCE`]. Rates x times that overflow
+    /// f64 give [`crate::PbmError::Unsolvable`] instead of NaN.
+    pub fn at_times(&self, times_s: &[f64]) -> Result<Vec<Vec<f64>>> {
+        let total: f64 = self.w0.iter().sum();
+        times_s
+            .iter()
+            .map(|&t| {
+                let w = self.at(t);
+                check_mass_balance(&format!("batch grinding at t = {t} s"), &w, total, total)?;
+                Ok(w)
+            })
+            .collect()
     }
 }
 
@@ -332,6 +349,34 @@ mod tests {
                 );
             }
             assert!((reid.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn huge_rates_conserve_mass_or_are_refused() {
+        // S1 = 1e20 and 1e100 per minute: everything is in the sink after any time > 0.
+        let s = SieveSeries::geometric(4.75e-3, 2f64.sqrt(), 13).unwrap();
+        let bm =
+            BreakageMatrix::klimpel_austin(s.clone(), KlimpelAustin { phi: 0.6, gamma: 1.0, beta: 4.0, delta: 0.0 })
+                .unwrap();
+        for s1 in [1e20 / 60.0, 1e100 / 60.0] {
+            let rates: Vec<f64> = (0..13).map(|i| if i < 12 { s1 / (1.0 + i as f64) } else { 0.0 }).collect();
+            let m = BatchGrinding::from_breakage(&rates, &bm).unwrap();
+            let mut feed = vec![0.0; 13];
+            feed[0] = 1.0;
+            let w = m.solve(&feed).unwrap().at_times(&[0.0, 30.0, 960.0]).unwrap();
+            assert_eq!(w[0], feed);
+            for wt in &w[1..] {
+                assert!((wt[12] - 1.0).abs() < 1e-12 && wt[..12].iter().all(|&v| v < 1e-12), "{wt:?}");
+            }
+        }
+        // Equal rates of 1e300 (the matrix exponential): all zeros at 1 s (mass lost) and NaN
+        // at 1e10 s (rates x time overflow) are errors, not tables.
+        let b = vec![vec![0.0; 3], vec![0.7, 0.0, 0.0], vec![0.3, 1.0, 0.0]];
+        let sol = BatchGrinding::new(vec![1e300, 1e300, 0.0], b).unwrap().solve(&[1.0, 0.0, 0.0]).unwrap();
+        for (t, what) in [(1.0, "mass balance is off by 1.000e0"), (1e10, "not a finite number")] {
+            let e = sol.at_times(&[0.0, t]).unwrap_err();
+            assert!(matches!(e, crate::PbmError::Unsolvable(_)) && e.to_string().contains(what), "{e}");
         }
     }
 

@@ -524,6 +524,7 @@ impl ClosedCircuit {
                 let contraction = (m >= 1 && steps[l - m] > 0.0).then(|| (step / steps[l - m]).powf(1.0 / m as f64));
                 let error_estimate = contraction.filter(|&r| r < 1.0).map(|r| residual * r / (1.0 - r));
                 let product_total = sum(&streams.product);
+                crate::error::check_mass_balance("closed-circuit product", &streams.product, f_total, f_total)?;
                 let circulating_load = g_total / f_total;
                 return Ok(CircuitSolution {
                     configuration: self.configuration,

@@ -230,7 +230,7 @@ impl PerfectMixingMill {
         let q = self.discharge_rates(q_max_per_s);
         let ones = vec![1.0; self.n()];
         let s = solve_top_down(feed_kg_s, self.rates(), self.appearance(), &ones, &q)?;
-        Ok(assemble(total, feed_kg_s, s, q))
+        assemble(total, feed_kg_s, s, q)
     }
 }
 
@@ -262,7 +262,7 @@ pub fn steady_state_with_self_appearance(
     let q: Vec<f64> = classification.iter().map(|c| q_max_per_s * c).collect();
     let leave: Vec<f64> = (0..n).map(|i| 1.0 - appearance[i][i]).collect();
     let s = solve_top_down(feed_kg_s, rates_per_s, appearance, &leave, &q)?;
-    Ok(assemble(total, feed_kg_s, s, q))
+    assemble(total, feed_kg_s, s, q)
 }
 
 /// Mean residence time `tau = W / F` (s) from the hold-up `W` (kg) and the feed rate `F`
@@ -294,19 +294,23 @@ fn solve_top_down(f: &[f64], r: &[f64], a: &[Vec<f64>], leave: &[f64], q: &[f64]
     Ok(s)
 }
 
-fn assemble(total_feed: f64, feed: &[f64], s: Vec<f64>, q: Vec<f64>) -> SteadyState {
+/// The steady state from the contents `s` and discharge rates `q`, checked: finite contents and
+/// a product that carries the feed's mass ([`crate::error::check_mass_balance`]).
+fn assemble(total_feed: f64, feed: &[f64], s: Vec<f64>, q: Vec<f64>) -> Result<SteadyState> {
     let p: Vec<f64> = s.iter().zip(&q).map(|(s, q)| s * q).collect();
     let w: f64 = s.iter().sum();
     let sum_p: f64 = p.iter().sum();
     let sum_f: f64 = feed.iter().sum();
-    SteadyState {
+    crate::error::check_mass_balance("steady-state mill contents", &s, w, w)?;
+    crate::error::check_mass_balance("steady-state mill product", &p, sum_f, sum_f)?;
+    Ok(SteadyState {
         contents_kg: s,
         product_kg_s: p,
         discharge_rates_per_s: q,
         hold_up_kg: w,
         residence_time_s: w / total_feed,
         mass_balance_error: (sum_f - sum_p).abs() / sum_f,
-    }
+    })
 }
 
 fn check_len(what: &str, expected: usize, got: usize) -> Result<()> {

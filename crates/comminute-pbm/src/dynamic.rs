@@ -172,6 +172,7 @@ impl DynamicMill {
         let mut y = DVector::zeros(m);
         y.rows_mut(0, n).copy_from_slice(initial_kg);
         y[2 * n] = 1.0;
+        let initial: f64 = initial_kg.iter().sum();
         let mut fed = 0.0;
         let mut t = 0.0;
         // Index of the next step to apply; the segment in force is `seg` (None: zero feed).
@@ -211,6 +212,15 @@ impl DynamicMill {
             }
             advance(&mut y, &mut fed, t_out - t, seg, &gen_m);
             t = t_out;
+            // Mass balance: contents + discharged = initial + fed. A generator so stiff (rates
+            // x step beyond what the exponential resolves) that it is broken is refused here.
+            let state: Vec<f64> = (0..2 * n).map(|i| y[i]).collect();
+            crate::error::check_mass_balance(
+                &format!("dynamic mill at t = {t_out} s (contents and discharge)"),
+                &state,
+                initial + fed,
+                initial + fed,
+            )?;
             let s: Vec<f64> = (0..n).map(|i| y[i].max(0.0)).collect();
             out.product_kg_s.push(s.iter().zip(&self.discharge).map(|(s, q)| s * q).collect());
             out.contents_kg.push(s);
@@ -261,6 +271,40 @@ mod tests {
 
     fn feed(n: usize) -> Vec<f64> {
         (0..n).map(|i| if i < 3 { 30.0 } else { 2.0 }).collect()
+    }
+
+    /// The mill of `sag(n)` with every rate multiplied by `scale` (S1 = 1e20 or 1e100 per
+    /// minute in a configuration).
+    fn stiff(n: usize, scale: f64) -> PerfectMixingMill {
+        let m = sag(n);
+        let rates: Vec<f64> = m.rates().iter().map(|r| r * scale).collect();
+        let k = BatchGrinding::new(rates, m.kinetics().breakage().to_vec()).unwrap();
+        PerfectMixingMill::from_kinetics(k, m.classification().to_vec()).unwrap()
+    }
+
+    #[test]
+    fn saturating_rates_are_solved_or_refused_never_reported_wrong() {
+        // Before the mass-balance check, rates x 1e20 gave a hold-up equal to everything fed
+        // (nothing discharged) and x 1e100 all zeros, printed as results.
+        let n = 6;
+        let q_max = 0.01;
+        let f = feed(n);
+        let fed_per_s: f64 = f.iter().sum();
+        for scale in [1e20, 1e100] {
+            let mill = stiff(n, scale);
+            let dm = DynamicMill::from_mill(&mill, q_max).unwrap();
+            let t = 60.0;
+            match dm.simulate(&vec![0.0; n], &[FeedStep { time_s: 0.0, feed_kg_s: f.clone() }], &[t]) {
+                Ok(sol) => {
+                    // Everything breaks at once to the sink, which discharges at q_max C_sink.
+                    let q = dm.discharge_rates()[n - 1];
+                    let want = fed_per_s / q * (1.0 - (-q * t).exp());
+                    let got: f64 = sol.contents_kg[0].iter().sum();
+                    assert!((got - want).abs() < 1e-6 * want, "x {scale}: hold-up {got} vs {want}");
+                }
+                Err(e) => assert!(matches!(e, crate::PbmError::Unsolvable(_)), "x {scale}: {e}"),
+            }
+        }
     }
 
     #[test]

@@ -78,8 +78,21 @@ pub struct MillReport {
 }
 
 impl ContinuousMill {
-    /// Runs the mill at steady state for `feed_kg_s` (kg/s per class).
+    /// Runs the mill at steady state for `feed_kg_s` (kg/s per class). The product is checked:
+    /// finite and carrying the feed's mass within [`crate::error::MASS_BALANCE_TOLERANCE`]
+    /// ([`crate::PbmError::Unsolvable`] otherwise), whatever the model.
     pub fn run(&self, feed_kg_s: &[f64]) -> Result<MillReport> {
+        let report = self.run_unchecked(feed_kg_s)?;
+        let total: f64 = feed_kg_s.iter().sum();
+        crate::error::check_mass_balance("mill product", &report.product_kg_s, total, total)?;
+        if let Some(c) = &report.contents_kg {
+            let w: f64 = c.iter().sum();
+            crate::error::check_mass_balance("mill contents", c, w, w)?;
+        }
+        Ok(report)
+    }
+
+    fn run_unchecked(&self, feed_kg_s: &[f64]) -> Result<MillReport> {
         let total: f64 = feed_kg_s.iter().sum();
         let closure = |p: &[f64]| if total > 0.0 { (total - p.iter().sum::<f64>()).abs() / total } else { 0.0 };
         Ok(match self {

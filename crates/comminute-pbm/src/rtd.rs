@@ -88,7 +88,12 @@ impl ResidenceTimeModel {
             Self::PlugFlow { tau_s } => {
                 in_range("plug-flow residence time", tau_s, 0.0, f64::MAX)?;
             }
-            Self::PlugFlowAndMixers { plug_flow_s, large_mixer_s, small_mixer_s, .. } => {
+            Self::PlugFlowAndMixers { plug_flow_s, large_mixer_s, small_mixer_s, n_small } => {
+                comminute_core::error::bounded_count(
+                    "number of small mixers",
+                    n_small,
+                    comminute_core::limits::MAX_MIXERS,
+                )?;
                 in_range("plug-flow residence time", plug_flow_s, 0.0, f64::MAX)?;
                 in_range("large-mixer residence time", large_mixer_s, 0.0, f64::MAX)?;
                 in_range("small-mixer residence time", small_mixer_s, 0.0, f64::MAX)?;
@@ -189,6 +194,7 @@ fn check_n(n: usize) -> Result<()> {
     if n == 0 {
         return Err(CoreError::InsufficientData("tanks in series need at least one mixer".into()).into());
     }
+    comminute_core::error::bounded_count("number of mixers in series", n, comminute_core::limits::MAX_MIXERS)?;
     Ok(())
 }
 
@@ -369,6 +375,18 @@ mod tests {
         assert!(perfect_mixer(&k, &[1.0, -1.0, 0.0, 0.0, 0.0], 10.0).is_err());
         assert!(plug_flow(&k, &feed(5), -1.0).is_err());
         assert!(ResidenceTimeModel::TanksInSeries { tau_s: 1.0, n: 0 }.product(&k, &feed(5)).is_err());
+        // Absurd mixer counts are refused with the limit, not looped over for hours.
+        for n in [usize::MAX, 1 << 32] {
+            let e = ResidenceTimeModel::TanksInSeries { tau_s: 1.0, n }.product(&k, &feed(5)).unwrap_err().to_string();
+            assert!(e.contains(&format!("number of mixers in series = {n} is above the limit of 10000")), "{e}");
+            let m = ResidenceTimeModel::PlugFlowAndMixers {
+                plug_flow_s: 0.0,
+                large_mixer_s: 1.0,
+                small_mixer_s: 1.0,
+                n_small: n,
+            };
+            assert!(m.product(&k, &feed(5)).unwrap_err().to_string().contains("number of small mixers"));
+        }
     }
 
     proptest! {

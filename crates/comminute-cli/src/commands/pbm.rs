@@ -111,7 +111,7 @@ fn batch(global: &Global, a: &BatchArgs) -> Result<String> {
         cfg.selection.rates(&cfg.sieves).iter().zip(&cfg.breakage.rate_factor).map(|(s, f)| s * f).collect();
     let model = BatchGrinding::new(rates, cfg.breakage.b.clone())?;
     let sol = model.solve(&cfg.feed)?;
-    let w: Vec<Vec<f64>> = sol.at_times(&cfg.times_s);
+    let w: Vec<Vec<f64>> = sol.at_times(&cfg.times_s)?;
     let times_min: Vec<f64> = cfg.times_s.iter().map(|t| t / 60.0).collect();
     if let Some(path) = &a.output {
         let mut cols = vec![("feed".to_string(), cfg.feed.clone())];
