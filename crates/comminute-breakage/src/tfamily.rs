@@ -222,6 +222,14 @@ impl TabulatedFamily {
             }
             .into());
         }
+        if tn_pct.iter().flatten().all(|&v| v == 0.0) {
+            return Err(CoreError::InsufficientData(
+                "every t_n of the t-family table is 0: t_n grows with t10 (M-5), so an all-zero table is not a \
+                 t-family (check the tn_pct column)"
+                    .into(),
+            )
+            .into());
+        }
         let mut splines = Vec::with_capacity(n.len());
         for (k, &nk) in n.iter().enumerate() {
             comminute_core::error::in_range("t-family n", nk, 1.0 + 1e-12, f64::MAX)?;
@@ -441,6 +449,9 @@ mod tests {
         // t_75 is linear in t10 through the origin, so the spline returns it exactly.
         assert!((f.tn_pct(15.0, 75.0) - 3.0).abs() < 1e-9);
         assert!(TabulatedFamily::new(vec![10.0, 5.0], vec![2.0], vec![vec![1.0, 2.0]]).is_err());
+        // An all-zero table interpolated to t_n = 0 for every t10: a silently wrong family.
+        let e = TabulatedFamily::new(vec![10.0, 20.0], vec![2.0, 4.0], vec![vec![0.0; 2]; 2]).unwrap_err();
+        assert!(e.to_string().contains("every t_n of the t-family table is 0"), "{e}");
         // The same table from long-format rows, shuffled, with consistent n = 10 rows.
         let (mut rt, mut rn, mut rv) = (vec![], vec![], vec![]);
         for (m, &t) in t10.iter().enumerate().rev() {

@@ -347,6 +347,9 @@ impl Material {
         if let Some(alpha) = self.king_alpha {
             positive("king_alpha", alpha)?;
         }
+        if let Some(wi) = self.bond_wi_kwh_t {
+            positive("bond_wi_kwh_t", wi)?;
+        }
         Ok(())
     }
 

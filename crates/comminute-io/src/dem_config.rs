@@ -127,7 +127,7 @@ pub struct RunToml {
     #[serde(default = "d_cutoff")]
     pub cutoff_j: f64,
     /// Gravity (m/s2).
-    #[serde(default = "d_gravity")]
+    #[serde(deserialize_with = "crate::pbm_config::vec3", default = "d_gravity")]
     pub gravity_m_s2: [f64; 3],
     /// Threads.
     #[serde(default = "d_threads")]
@@ -264,12 +264,13 @@ pub struct ParticleToml {
     /// Diameter (mm).
     pub diameter_mm: f64,
     /// Centre (m).
+    #[serde(deserialize_with = "crate::pbm_config::vec3")]
     pub position_m: [f64; 3],
     /// Velocity (m/s).
-    #[serde(default)]
+    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
     pub velocity_m_s: [f64; 3],
     /// Angular velocity (rad/s).
-    #[serde(default)]
+    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
     pub omega_rad_s: [f64; 3],
 }
 
@@ -387,10 +388,10 @@ pub struct SceneMeshToml {
     #[serde(default = "d_one")]
     pub stl_scale_m_per_unit: f64,
     /// Where the mesh's own origin lies at time 0 (m).
-    #[serde(default)]
+    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
     pub offset_m: [f64; 3],
     /// Translation velocity (m/s).
-    #[serde(default)]
+    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
     pub velocity_m_s: [f64; 3],
 }
 
@@ -403,11 +404,13 @@ fn d_one() -> f64 {
 #[serde(deny_unknown_fields)]
 pub struct PlaneToml {
     /// A point of the plane (m).
+    #[serde(deserialize_with = "crate::pbm_config::vec3")]
     pub point_m: [f64; 3],
     /// Normal, towards the particles.
+    #[serde(deserialize_with = "crate::pbm_config::vec3")]
     pub normal: [f64; 3],
     /// Translation velocity (m/s).
-    #[serde(default)]
+    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
     pub velocity_m_s: [f64; 3],
 }
 
@@ -538,6 +541,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
     if run.threads == 0 {
         return Err(key_err(path, "run.threads", "must be at least 1"));
     }
+    crate::pbm_config::bounded_count(path, "run.threads", run.threads, comminute_core::limits::MAX_THREADS)?;
     let contact = raw.contact.unwrap_or(ContactToml {
         model: ContactModelToml::HertzMindlin,
         kn_n_per_m: None,

@@ -403,6 +403,7 @@ pub fn parse_dwt_config(path: &Path, text: &str, user_materials: &[Material]) ->
     if repeats == 0 {
         return Err(key_err(path, "test.repeats", "must be at least 1"));
     }
+    crate::pbm_config::bounded_count(path, "test.repeats", repeats, comminute_core::limits::MAX_REPEATS)?;
     let mut distinct = ecs.clone();
     distinct.sort_by(f64::total_cmp);
     distinct.dedup();
@@ -420,7 +421,18 @@ pub fn parse_dwt_config(path: &Path, text: &str, user_materials: &[Material]) ->
     if classes_per_octave == 0 {
         return Err(key_err(path, "test.classes_per_octave", "must be at least 1"));
     }
-    let placement_tries = t.placement_tries.unwrap_or(20);
+    crate::pbm_config::bounded_count(
+        path,
+        "test.classes_per_octave",
+        classes_per_octave,
+        comminute_core::limits::MAX_CLASSES_PER_OCTAVE,
+    )?;
+    let placement_tries = crate::pbm_config::bounded_count(
+        path,
+        "test.placement_tries",
+        t.placement_tries.unwrap_or(20),
+        comminute_core::limits::MAX_PLACEMENT_TRIES,
+    )?;
     let dt_fraction = t.dt_fraction.unwrap_or(0.2);
     if !(dt_fraction.is_finite() && dt_fraction > 0.0 && dt_fraction <= 1.0) {
         return Err(key_err(path, "test.dt_fraction", format!("must lie in (0, 1], got {dt_fraction}")));

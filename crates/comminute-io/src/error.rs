@@ -16,7 +16,7 @@ pub enum IoError {
         /// The underlying error.
         error: std::io::Error,
     },
-    /// Malformed CSV structure (e.g. a row with the wrong number of fields).
+    /// Malformed text (a row with the wrong number of fields, a byte that is not UTF-8).
     #[error("{path}, line {line}: {message}")]
     Csv {
         /// The file.
@@ -56,13 +56,16 @@ pub enum IoError {
         /// What is wrong.
         message: String,
     },
-    /// A configuration key holds an invalid value.
-    #[error("{path}: key '{key}': {message}")]
+    /// A configuration key holds an invalid value: `FILE: key = value: message` (the value as
+    /// the user wrote it, cut when long; left out where the message says it).
+    #[error("{path}: {key}{}: {message}", value.as_ref().map(|v| format!(" = {v}")).unwrap_or_default())]
     Key {
         /// The file.
         path: PathBuf,
         /// The dotted key, e.g. `selection.austin.Lambda`.
         key: String,
+        /// The value written there, when the message does not show it.
+        value: Option<String>,
         /// What is wrong.
         message: String,
     },

@@ -60,6 +60,7 @@ pub fn read_tn_tests(path: &Path) -> Result<Vec<TnTest>, IoError> {
         }
     }
     let tn = t.numbers_in("tn_pct", 0.0, 100.0, "t_n is a percentage between 0 and 100")?;
+    all_zero_tn(&t, &tn)?;
     let mut tests: Vec<TnTest> = Vec::new();
     for r in 0..ids.len() {
         match tests.iter_mut().find(|x| x.id == ids[r]) {
@@ -71,6 +72,18 @@ pub fn read_tn_tests(path: &Path) -> Result<Vec<TnTest>, IoError> {
         }
     }
     Ok(tests)
+}
+
+/// Refuses a `tn_pct` column that is all zero (no breakage was measured: a fit to it is
+/// meaningless, and a t-family made of it gives t_n = 0 everywhere).
+fn all_zero_tn(t: &Table, tn: &[f64]) -> Result<(), IoError> {
+    if tn.iter().all(|&v| v == 0.0) {
+        return Err(IoError::Content {
+            path: t.path().to_path_buf(),
+            message: "every tn_pct is 0: a t_n table needs measured breakage (check the column)".into(),
+        });
+    }
+    Ok(())
 }
 
 /// Reads `e_over_e50,t10_pct` (Tavares t10 data).
@@ -104,6 +117,7 @@ pub fn read_t_family(path: &Path) -> Result<TFamilyData, IoError> {
         }
     }
     let tn_pct = t.numbers_in("tn_pct", 0.0, 100.0, "t_n is a percentage between 0 and 100")?;
+    all_zero_tn(&t, &tn_pct)?;
     Ok(TFamilyData { t10_pct, n, tn_pct })
 }
 
@@ -377,7 +391,7 @@ pub struct DisappearanceData {
 pub fn read_disappearance(path: &Path) -> Result<DisappearanceData, IoError> {
     let t = Table::read(path)?;
     let time = t.numbers_in("time_min", 0.0, f64::MAX, "grinding time must not be negative")?;
-    let rem = t.numbers_in("remaining_pct", 0.0, f64::MAX, "remaining % must not be negative")?;
+    let rem = t.numbers_in("remaining_pct", 0.0, 100.0, "the remaining % of the feed class lies between 0 and 100")?;
     let label: Vec<String> = if t.has("size_mm") {
         t.positive("size_mm")?.iter().map(|s| format!("{s}")).collect()
     } else {

@@ -38,6 +38,7 @@
 
 use std::path::Path;
 
+use comminute_core::CoreError;
 use comminute_core::Material;
 use comminute_core::material::TFamilyBetaParams;
 use serde::Deserialize;
@@ -137,8 +138,7 @@ impl From<MaterialToml> for Material {
 
 /// Parses a material TOML document (see the module doc); `path` is used in messages.
 pub fn parse_materials(path: &Path, text: &str) -> Result<Vec<Material>, IoError> {
-    let file: MaterialFile =
-        toml::from_str(text).map_err(|e| IoError::Toml { path: path.to_path_buf(), message: e.to_string() })?;
+    let file: MaterialFile = crate::pbm_config::parse_toml(path, text)?;
     if file.version != 1 {
         return Err(IoError::Toml {
             path: path.to_path_buf(),
@@ -149,20 +149,59 @@ pub fn parse_materials(path: &Path, text: &str) -> Result<Vec<Material>, IoError
         return Err(IoError::Content { path: path.to_path_buf(), message: "no [[material]] entries".into() });
     }
     let mut out = Vec::with_capacity(file.material.len());
-    for m in file.material {
+    for (k, m) in file.material.into_iter().enumerate() {
         let name = m.name.clone();
         let mat: Material = m.into();
-        mat.validate()
-            .map_err(|e| IoError::Content { path: path.to_path_buf(), message: format!("material '{name}': {e}") })?;
+        mat.validate().map_err(|e| {
+            let (key, e) = user_key(e);
+            crate::pbm_config::key_err(path, &format!("material[{k}].{key}"), format!("(material '{name}') {e}"))
+        })?;
         out.push(mat);
     }
     Ok(out)
 }
 
+/// The key of the TOML file that a [`Material::validate`] error is about (the library names
+/// its SI fields: `d0` is `d0_mm` here, `t10_a_pct` is `A_pct`), with the error restated in that
+/// key's units.
+fn user_key(e: CoreError) -> (String, CoreError) {
+    let what = match &e {
+        CoreError::NotFinite { what, .. }
+        | CoreError::NotPositive { what, .. }
+        | CoreError::OutOfRange { what, .. } => what.clone(),
+        _ => return ("t_family".into(), e),
+    };
+    let (key, factor) = match what.as_str() {
+        "d0" => ("d0_mm".to_string(), 1e3),
+        "d0_sigma" => ("d0_sigma_mm".into(), 1e3),
+        "gamma_damage" => ("gamma".into(), 1.0),
+        "density_kg_m3" => ("density_g_cm3".into(), 1e-3),
+        "t10_a_pct" => ("A_pct".into(), 1.0),
+        "t10_b_prime" => ("b_prime".into(), 1.0),
+        "abrasion_d_a" => ("dA_mm".into(), 1e3),
+        "abrasion_k" => ("k".into(), 1.0),
+        "jk A" => ("jk.A_pct".into(), 1.0),
+        "jk b" => ("jk.b_t_per_kwh".into(), 1.0),
+        w if w.starts_with("t-family") => ("t_family".into(), 1.0),
+        w => (w.to_string(), 1.0),
+    };
+    if key == "t_family" {
+        return (key, e);
+    }
+    let e = match e {
+        CoreError::NotFinite { value, .. } => CoreError::NotFinite { what: key.clone(), value: value * factor },
+        CoreError::NotPositive { value, .. } => CoreError::NotPositive { what: key.clone(), value: value * factor },
+        CoreError::OutOfRange { value, min, max, .. } => {
+            CoreError::OutOfRange { what: key.clone(), value: value * factor, min: min * factor, max: max * factor }
+        }
+        other => other,
+    };
+    (key, e)
+}
+
 /// Reads the materials of a TOML file.
 pub fn read_materials(path: &Path) -> Result<Vec<Material>, IoError> {
-    let text = std::fs::read_to_string(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })?;
-    parse_materials(path, &text)
+    parse_materials(path, &crate::pbm_config::read_text(path)?)
 }
 
 #[cfg(test)]
@@ -211,7 +250,7 @@ b = [11.95, 13.87, 8.09, 3.03, 0.53, 0.36, 0.30]
         assert!(e.contains("m.toml") && e.contains("beta_shap"), "{e}");
         let bad = DOC.replace("A_pct = 67.7", "A_pct = 167.7");
         let e = parse_materials(Path::new("m.toml"), &bad).unwrap_err().to_string();
-        assert!(e.contains("t10_a_pct"), "{e}");
+        assert!(e.contains("material[0].A_pct") && e.contains("A_pct = 167.7"), "{e}");
         let bad = DOC.replace("version = 1", "version = 2");
         assert!(parse_materials(Path::new("m.toml"), &bad).is_err());
     }

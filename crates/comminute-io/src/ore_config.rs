@@ -47,7 +47,8 @@ use serde::Deserialize;
 
 use crate::dwt_config::{CriterionToml, JkToml, criterion, find_material, jk_model, king_alpha, poisson, positive};
 use crate::error::IoError;
-use crate::pbm_config::key_err;
+use crate::pbm_config::{bounded_count, key_err};
+use comminute_core::limits;
 
 /// The t10 model of `[ore] t10`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
@@ -256,12 +257,18 @@ pub fn ore_mill_spec(
     if classes_per_octave == 0 {
         return Err(key_err(path, "ore.classes_per_octave", "must be at least 1"));
     }
+    bounded_count(path, "ore.classes_per_octave", classes_per_octave, limits::MAX_CLASSES_PER_OCTAVE)?;
+    let placement_tries =
+        bounded_count(path, "ore.placement_tries", o.placement_tries.unwrap_or(10), limits::MAX_PLACEMENT_TRIES)?;
+    if let Some(s) = &o.sieves_mm {
+        bounded_count(path, "ore.sieves_mm", s.len(), limits::MAX_CLASSES)?;
+    }
     let dt_fraction = o.dt_fraction.unwrap_or(0.2);
     if !(dt_fraction.is_finite() && dt_fraction > 0.0 && dt_fraction <= 1.0) {
         return Err(key_err(path, "ore.dt_fraction", format!("must lie in (0, 1], got {dt_fraction}")));
     }
     let powder_filling = positive(path, "ore.powder_filling", o.powder_filling)?;
-    Ok(OreMillSpec {
+    let spec = OreMillSpec {
         mill,
         charge: OreCharge {
             ore: OreSpec { material, t10, alpha, criterion },
@@ -275,7 +282,7 @@ pub fn ore_mill_spec(
             powder_filling,
             cutoff_diameter_m: cutoff_m,
             classes_per_octave,
-            placement_tries: o.placement_tries.unwrap_or(10),
+            placement_tries,
             seed: o.seed.unwrap_or(1),
             t10_energy: T10Energy::Received,
         },
@@ -283,7 +290,11 @@ pub fn ore_mill_spec(
         sample_every_s,
         sieves_m,
         dt_fraction,
-    })
+    };
+    // What the library's own validation finds after the keys were read comes back naming the
+    // file and the table.
+    spec.validate().map_err(|e| key_err(path, "ore", e.to_string()))?;
+    Ok(spec)
 }
 
 #[cfg(test)]

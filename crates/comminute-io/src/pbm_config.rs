@@ -203,9 +203,68 @@ pub struct BatchConfig {
     pub times_s: Vec<f64>,
 }
 
-/// Error helper naming a key.
+/// Error helper naming a key (dotted, as the user wrote it: `selection.austin.Lambda`).
 pub fn key_err(path: &Path, key: &str, message: impl Into<String>) -> IoError {
-    IoError::Key { path: path.to_path_buf(), key: key.to_string(), message: message.into() }
+    IoError::Key { path: path.to_path_buf(), key: key.to_string(), value: None, message: cut_quoted(&message.into()) }
+}
+
+/// Error helper naming a key and the value the user wrote there (cut to [`MAX_SHOWN`]
+/// characters): `FILE: key = value: message`. This is also how an error of a library's
+/// validation (a `CoreError`, `PbmError`, `DemError`) raised after the key was read comes back
+/// to the user: `value_err(path, key, value, err)`.
+pub fn value_err(path: &Path, key: &str, value: impl std::fmt::Display, message: impl std::fmt::Display) -> IoError {
+    IoError::Key {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        value: Some(cut(&value.to_string())),
+        message: cut_quoted(&message.to_string()),
+    }
+}
+
+/// The longest value shown in a message, in characters; longer ones are cut with an ellipsis.
+pub const MAX_SHOWN: usize = 60;
+
+/// `text` cut to [`MAX_SHOWN`] characters with an ellipsis (and the full length) when longer.
+pub fn cut(text: &str) -> String {
+    let n = text.chars().count();
+    if n <= MAX_SHOWN {
+        text.to_string()
+    } else {
+        format!("{}... ({n} characters)", text.chars().take(MAX_SHOWN).collect::<String>())
+    }
+}
+
+/// `message` with every quoted value ('...' or "...") longer than [`MAX_SHOWN`] cut, and every
+/// line cut to a few times that (a parser's message quotes the offending line of the file).
+pub fn cut_quoted(message: &str) -> String {
+    let mut out = String::with_capacity(message.len().min(4 * MAX_SHOWN));
+    for (k, line) in message.split('\n').enumerate() {
+        if k > 0 {
+            out.push('\n');
+        }
+        let mut rest = line;
+        let mut piece = String::new();
+        while let Some(open) = rest.find(['\'', '"']) {
+            let q = rest.as_bytes()[open] as char;
+            piece.push_str(&rest[..=open]);
+            rest = &rest[open + 1..];
+            match rest.find(q) {
+                Some(close) => {
+                    piece.push_str(&cut(&rest[..close]));
+                    piece.push(q);
+                    rest = &rest[close + 1..];
+                }
+                None => break,
+            }
+        }
+        piece.push_str(rest);
+        if piece.chars().count() > 3 * MAX_SHOWN {
+            let n = piece.chars().count();
+            piece = format!("{}... ({n} characters)", piece.chars().take(3 * MAX_SHOWN).collect::<String>());
+        }
+        out.push_str(&piece);
+    }
+    out
 }
 
 fn check_positive(path: &Path, key: &str, v: f64) -> Result<f64, IoError> {
@@ -220,14 +279,77 @@ fn check_finite(path: &Path, key: &str, v: f64) -> Result<f64, IoError> {
     if v.is_finite() { Ok(v) } else { Err(key_err(path, key, format!("must be a finite number, got {v}"))) }
 }
 
-/// Parses TOML into `T`, with the file named in errors.
-pub fn parse_toml<T: for<'de> Deserialize<'de>>(path: &Path, text: &str) -> Result<T, IoError> {
-    toml::from_str(text).map_err(|e| IoError::Toml { path: path.to_path_buf(), message: e.to_string() })
+/// A count of `key` checked against its limit (`comminute_core::limits`) before anything is
+/// sized by it: `FILE: key = value: ... above the limit of max`.
+pub fn bounded_count(path: &Path, key: &str, value: usize, max: usize) -> Result<usize, IoError> {
+    comminute_core::error::bounded_count(key, value, max)
+        .map_err(|_| value_err(path, key, value, format!("is above the limit of {max}")))
 }
 
-/// Reads a file to a string with the path in errors.
+/// Parses TOML into `T`, with the file named in errors. This is the one place configuration
+/// TOML is read, so it also: accepts a UTF-8 byte-order mark (Windows editors write one);
+/// refuses `nan` and `inf` in any float key, naming the key (TOML allows them, no setting
+/// means them); and cuts long values quoted in the parser's messages.
+pub fn parse_toml<T: for<'de> Deserialize<'de>>(path: &Path, text: &str) -> Result<T, IoError> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let toml_err = |e: toml::de::Error| IoError::Toml { path: path.to_path_buf(), message: cut_quoted(&e.to_string()) };
+    let table: toml::Table = toml::from_str(text).map_err(toml_err)?;
+    check_floats(path, "", &toml::Value::Table(table))?;
+    toml::from_str(text).map_err(toml_err)
+}
+
+/// Refuses a non-finite float anywhere under `value` (at dotted key `key`).
+fn check_floats(path: &Path, key: &str, value: &toml::Value) -> Result<(), IoError> {
+    match value {
+        toml::Value::Float(x) if !x.is_finite() => {
+            Err(value_err(path, key, x, "must be a finite number (nan and inf are not values of any setting)"))
+        }
+        toml::Value::Array(a) => {
+            a.iter().enumerate().try_for_each(|(k, v)| check_floats(path, &format!("{key}[{k}]"), v))
+        }
+        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
+            let sub = if key.is_empty() { k.clone() } else { format!("{key}.{k}") };
+            check_floats(path, &sub, v)
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Reads a text file (TOML or CSV) with the path in errors: a leading UTF-8 byte-order mark is
+/// dropped, and a byte that is not UTF-8 is reported with its line and column.
 pub fn read_text(path: &Path) -> Result<String, IoError> {
-    std::fs::read_to_string(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })
+    let bytes = std::fs::read(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })?;
+    decode_text(path, bytes)
+}
+
+/// The text of `bytes` read from `path` (see [`read_text`]).
+pub fn decode_text(path: &Path, bytes: Vec<u8>) -> Result<String, IoError> {
+    let bytes = match bytes.strip_prefix(b"\xef\xbb\xbf") {
+        Some(rest) => rest.to_vec(),
+        None => bytes,
+    };
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let before = &e.as_bytes()[..at];
+        let line = 1 + before.iter().filter(|&&b| b == b'\n').count() as u64;
+        let column = 1 + at - before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
+        IoError::Csv {
+            path: path.to_path_buf(),
+            line,
+            message: format!(
+                "byte 0x{:02x} at column {column} is not UTF-8 text (save the file as UTF-8)",
+                e.as_bytes()[at]
+            ),
+        }
+    })
+}
+
+/// Deserialises a 3-vector `[x, y, z]` (`position_m`, `gravity_m_s2`, ...), refusing any other
+/// number of components: serde's fixed-size arrays silently drop a fourth.
+pub fn vec3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    <[f64; 3]>::try_from(v.as_slice())
+        .map_err(|_| serde::de::Error::custom(format!("a vector has exactly 3 components [x, y, z], got {}", v.len())))
 }
 
 /// Checks the `version` key.
@@ -244,6 +366,7 @@ impl SievesToml {
     pub fn build(&self, path: &Path, key: &str) -> Result<SieveSeries, IoError> {
         match (&self.sizes_mm, self.top_mm, self.ratio, self.classes) {
             (Some(list), None, None, None) => {
+                bounded_count(path, &format!("{key}.sizes_mm"), list.len(), comminute_core::limits::MAX_CLASSES)?;
                 for (k, &x) in list.iter().enumerate() {
                     check_positive(path, &format!("{key}.sizes_mm[{k}]"), x)?;
                 }
@@ -258,6 +381,7 @@ impl SievesToml {
                 if classes < 2 {
                     return Err(key_err(path, &format!("{key}.classes"), "must be at least 2"));
                 }
+                bounded_count(path, &format!("{key}.classes"), classes, comminute_core::limits::MAX_CLASSES)?;
                 SieveSeries::geometric(top * 1e-3, ratio, classes).map_err(|e| key_err(path, key, e.to_string()))
             }
             _ => Err(key_err(path, key, "give either sizes_mm, or top_mm, ratio and classes")),
@@ -503,6 +627,7 @@ pub fn parse_batch_config(path: &Path, text: &str, lookup: &MaterialLookup<'_>) 
     if raw.output.times_min.is_empty() {
         return Err(key_err(path, "output.times_min", "give at least one time"));
     }
+    bounded_count(path, "output.times_min", raw.output.times_min.len(), comminute_core::limits::MAX_TIME_POINTS)?;
     for (k, &t) in raw.output.times_min.iter().enumerate() {
         if !(t.is_finite() && t >= 0.0) {
             return Err(key_err(path, &format!("output.times_min[{k}]"), format!("must be a time >= 0, got {t}")));
@@ -875,6 +1000,7 @@ pub fn parse_continuous_config(
             if *n == 0 {
                 return Err(key_err(path, "mill.tanks_in_series.n", "must be at least 1"));
             }
+            bounded_count(path, "mill.tanks_in_series.n", *n, comminute_core::limits::MAX_MIXERS)?;
             ContinuousMill::ResidenceTime {
                 kinetics,
                 model: ResidenceTimeModel::TanksInSeries {
@@ -889,6 +1015,7 @@ pub fn parse_continuous_config(
         },
         MillToml::PlugFlowAndMixers { plug_flow_min, large_mixer_min, small_mixer_min, n_small } => {
             let k = "mill.plug_flow_and_mixers";
+            bounded_count(path, &format!("{k}.n_small"), *n_small, comminute_core::limits::MAX_MIXERS)?;
             let model = ResidenceTimeModel::PlugFlowAndMixers {
                 plug_flow_s: minutes(path, &format!("{k}.plug_flow_min"), *plug_flow_min, true)?,
                 large_mixer_s: minutes(path, &format!("{k}.large_mixer_min"), *large_mixer_min, true)?,
@@ -917,6 +1044,8 @@ pub fn parse_continuous_config(
             if d.times_min.is_empty() {
                 return Err(key_err(path, "dynamic.times_min", "give at least one time"));
             }
+            bounded_count(path, "dynamic.times_min", d.times_min.len(), comminute_core::limits::MAX_TIME_POINTS)?;
+            bounded_count(path, "dynamic.steps", d.steps.len(), comminute_core::limits::MAX_TIME_POINTS)?;
             let times_s = d
                 .times_min
                 .iter()

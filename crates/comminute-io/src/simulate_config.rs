@@ -337,6 +337,12 @@ impl MillToml {
         if self.liner != LinerToml::Smooth && self.lifters == 0 {
             return Err(key_err(path, &format!("{key}.lifters"), "a liner with lifter bars needs at least one"));
         }
+        crate::pbm_config::bounded_count(
+            path,
+            &format!("{key}.lifters"),
+            self.lifters,
+            comminute_core::limits::MAX_LIFTERS,
+        )?;
         let angle_key = format!("{key}.lifter_face_angle_deg");
         match (self.liner, self.lifter_face_angle_deg) {
             (LinerToml::Trapezoid, None) => {
@@ -726,6 +732,12 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
             {
                 return Err(key_err(path, "spectrum.power_w", format!("must be positive, got {p}")));
             }
+            crate::pbm_config::bounded_count(
+                path,
+                "spectrum.bins_per_decade",
+                s.bins_per_decade,
+                comminute_core::limits::MAX_BINS_PER_DECADE,
+            )?;
             EnvironmentSource::Tables { ball_ball, ball_wall, power_w: s.power_w, bins_per_decade: s.bins_per_decade }
         }
     };
@@ -770,6 +782,18 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
     if bins_per_decade == 0 {
         return Err(key_err(path, "numerics.bins_per_decade", "must be at least 1"));
     }
+    crate::pbm_config::bounded_count(
+        path,
+        "numerics.bins_per_decade",
+        bins_per_decade,
+        comminute_core::limits::MAX_BINS_PER_DECADE,
+    )?;
+    crate::pbm_config::bounded_count(
+        path,
+        "output.times_min",
+        raw.output.times_min.len(),
+        comminute_core::limits::MAX_TIME_POINTS,
+    )?;
     if raw.output.times_min.is_empty() {
         return Err(key_err(path, "output.times_min", "give at least one time"));
     }

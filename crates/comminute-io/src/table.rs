@@ -16,12 +16,13 @@ pub struct Table {
 impl Table {
     /// Reads and checks the structure of a CSV file (header on the first non-comment line).
     pub fn read(path: &Path) -> Result<Self, IoError> {
-        let text = std::fs::read_to_string(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })?;
-        Self::parse(path, &text)
+        Self::parse(path, &crate::pbm_config::read_text(path)?)
     }
 
-    /// Parses CSV text; `path` is used in messages only.
+    /// Parses CSV text; `path` is used in messages only. A column named twice is refused (a
+    /// reader would take one of them and silently ignore the other).
     pub fn parse(path: &Path, text: &str) -> Result<Self, IoError> {
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         // Blank and comment lines become a one-field placeholder record rather than being
         // dropped (the csv reader does not count skipped lines), so the reader's line numbers
         // stay those of the file; placeholders are skipped below.
@@ -45,6 +46,20 @@ impl Table {
             .iter()
             .map(|h| h.trim_start_matches('\u{feff}').to_string())
             .collect();
+        for (k, h) in header.iter().enumerate() {
+            if let Some(first) = header[..k].iter().position(|g| g == h) {
+                return Err(IoError::Csv {
+                    path: path.to_path_buf(),
+                    line: offset + 1,
+                    message: format!(
+                        "column '{}' appears twice (fields {} and {}): give each column once",
+                        crate::pbm_config::cut(h),
+                        first + 1,
+                        k + 1
+                    ),
+                });
+            }
+        }
         let mut rows = Vec::new();
         for rec in reader.records() {
             let rec = rec.map_err(|e| csv_error(path, &e))?;
@@ -106,7 +121,7 @@ impl Table {
             path: self.path.clone(),
             line: self.rows[r].0,
             field: column.to_string(),
-            message: message.into(),
+            message: crate::pbm_config::cut_quoted(&message.into()),
         }
     }
 
