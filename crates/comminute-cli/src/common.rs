@@ -60,6 +60,7 @@ impl SieveArgs {
         if self.classes < 2 {
             bail!("--classes must be at least 2");
         }
+        comminute_core::error::bounded_count("--classes", self.classes, comminute_core::limits::MAX_CLASSES)?;
         SieveSeries::geometric(self.top_mm * 1e-3, ratio, self.classes).context("sieve series")
     }
 }

@@ -189,3 +189,31 @@ fn long_values_are_cut_in_messages() {
     assert!(s.starts_with("b.toml") && s.len() < 1000, "{} characters", s.len());
     assert!(matches!(e, IoError::Key { .. }));
 }
+
+#[test]
+fn every_shipped_example_still_reads() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(examples()).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        let r: Result<(), IoError> = if name.starts_with("dem-") {
+            comminute_io::dem_config::read_dem_config(&p).map(|_| ())
+        } else if name.starts_with("dwt-") {
+            comminute_io::dwt_config::read_dwt_config(&p, &[]).map(|_| ())
+        } else if name == "my-ore.toml" {
+            read_materials(&p).map(|_| ())
+        } else if name.starts_with("simulate-") || name.starts_with("sweep-") {
+            comminute_io::simulate_config::read_simulate_config(&p).map(|_| ())
+        } else if name.starts_with("batch-") {
+            read_batch_config(&p, &lookup).map(|_| ())
+        } else {
+            comminute_io::pbm_config::read_continuous_config(&p, &lookup).map(|_| ())
+        };
+        r.unwrap_or_else(|e| panic!("{name}: {e}"));
+        n += 1;
+    }
+    assert!(n >= 19, "{n} examples");
+}
