@@ -157,6 +157,10 @@ fn poisoned() -> MechError {
 const M_MIN: i32 = -24;
 const M_MAX: i32 = 12;
 
+/// The most steps an integration may take at its largest step size to reach the last output
+/// time (about 37 days of grinding at the default largest step of 32 s; a step takes some 0.1 ms).
+pub(crate) const MAX_STEPS: u64 = 100_000;
+
 /// Integrates from the initial state `y0` to each output time; returns the retained fractions.
 ///
 /// Steps are powers of two seconds, so that the stage matrices are shared by all simulations;
@@ -174,6 +178,21 @@ pub(crate) fn integrate(model: &MechanisticModel, y0: Vec<f64>, first: usize, ti
     let (mut r, mut z2, mut z3, mut err) = (vec![0.0; len], vec![0.0; len], vec![0.0; len], vec![0.0; len]);
     let mut retained = Vec::with_capacity(times_s.len());
     let m_cap = (disc.max_step_s.log2().floor() as i32).clamp(M_MIN, M_MAX);
+    // Even at the largest step the last output time must be reached in a bounded number of
+    // steps (an output time of 2^32 min would otherwise run for days).
+    let t_last = times_s.last().copied().unwrap_or(0.0);
+    let least_steps = t_last / f64::from(m_cap).exp2();
+    if least_steps > MAX_STEPS as f64 {
+        return Err(MechError::Integration(format!(
+            "the last output time, {t_last:.6e} s ({:.4e} min), needs at least {least_steps:.3e} steps of the largest \
+             step ({} s, from max_step_s = {} s), more than the limit of {MAX_STEPS}: shorten the grind (a batch grind \
+             within {:.0} days) or raise max_step_s",
+            t_last / 60.0,
+            f64::from(m_cap).exp2(),
+            disc.max_step_s,
+            MAX_STEPS as f64 * f64::from(m_cap).exp2() / 86400.0
+        )));
+    }
     // Initial step: a small fraction of the fastest disappearance time of the feed.
     let mut m = {
         let mut h = vec![0.0; n];

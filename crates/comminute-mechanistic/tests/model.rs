@@ -246,3 +246,18 @@ fn king_family_option_conserves_mass_and_changes_the_progeny() {
         .is_err()
     );
 }
+
+#[test]
+fn an_output_time_beyond_the_step_budget_is_refused_at_once() {
+    let n = 8;
+    let model = MechanisticModel::new(&copper(), sieves(n), &lab_environment(4), 4.47, &fast()).unwrap();
+    let t0 = std::time::Instant::now();
+    // 2^32 min: about 8,000 years of grinding, which the integrator would step through for days.
+    let err = model.simulate(&mono(n, 0), &[0.0, 60.0, 4294967296.0 * 60.0]).unwrap_err().to_string();
+    assert!(err.contains("more than the limit of 100000") && err.contains("max_step_s"), "{err}");
+    assert!(t0.elapsed().as_secs() < 5);
+    // A day is within it.
+    let r = model.simulate(&mono(n, 0), &[0.0, 86400.0]).unwrap();
+    let last: f64 = r.retained.last().unwrap().iter().sum();
+    assert!((last - 1.0).abs() < 1e-9);
+}
