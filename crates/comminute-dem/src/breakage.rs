@@ -168,9 +168,7 @@ impl BreakageSpec {
             }
         }
         comminute_core::error::positive("progeny cut-off diameter (m)", self.cutoff_diameter_m)?;
-        if self.classes_per_octave == 0 {
-            return Err(invalid("progeny classes per octave must be at least 1".into()));
-        }
+        crate::progeny::check_counts(self.classes_per_octave, self.placement_tries)?;
         if let T10Energy::Nominal { ecs_kwh_t } = self.t10_energy {
             comminute_core::error::positive("nominal Ecs (kWh/t)", ecs_kwh_t)?;
         }
@@ -604,7 +602,7 @@ impl World {
     pub(crate) fn apply_breakage(&mut self) -> Result<()> {
         let check = self.breakage.as_ref().is_some_and(|b| b.check_energy);
         let e0 = if check {
-            self.ensure_neighbours();
+            self.ensure_neighbours()?;
             Some(self.mechanical_energy())
         } else {
             None
@@ -618,7 +616,7 @@ impl World {
         if let Some(e0) = e0
             && self.breakage_records().len() > events_before
         {
-            self.ensure_neighbours();
+            self.ensure_neighbours()?;
             let fines = self.breakage.as_ref().map_or(0.0, |b| b.counts.fines_energy_j - fines_before);
             let jump = self.mechanical_energy() + fines - e0;
             if let Some(b) = &mut self.breakage {
@@ -647,7 +645,7 @@ impl World {
         for (i, e_k) in breaking {
             self.break_one(b, i as usize, e_k, &mut newborn)?;
         }
-        self.settle_newborn(b, &newborn);
+        self.settle_newborn(b, &newborn)?;
         self.ref_pos.clear();
         Ok(())
     }
@@ -788,7 +786,7 @@ impl World {
     }
 
     /// Rules 2 and 3 of the module documentation for the particles born in this step.
-    fn settle_newborn(&mut self, b: &mut BreakageState, newborn: &[usize]) {
+    fn settle_newborn(&mut self, b: &mut BreakageState, newborn: &[usize]) -> Result<()> {
         let n = self.len();
         let mut is_new = vec![false; n];
         let mut wc = WallContacts::default();
@@ -805,12 +803,13 @@ impl World {
             }
         }
         let mut pairs = Vec::new();
-        crate::neighbor::build_pairs_periodic(&self.pos, &self.radius, 0.0, self.period_y(), &mut pairs);
+        crate::neighbor::build_pairs_periodic(&self.pos, &self.radius, 0.0, self.period_y(), &mut pairs)?;
         for (p, q) in pairs {
             if is_new[p as usize] || is_new[q as usize] {
                 b.excluded.insert((p, q));
                 b.counts.excluded_pairs += 1;
             }
         }
+        Ok(())
     }
 }

@@ -17,7 +17,7 @@ use crate::breakage::{BreakageSpec, OreSpec, T10Energy};
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, compliance_share, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::walls::Plane;
-use crate::world::World;
+use crate::world::{TimeStepKey, World};
 
 /// The t_n reported by each test (n = parent size / sieve size).
 pub const TN_N: [f64; 6] = [2.0, 4.0, 10.0, 25.0, 50.0, 75.0];
@@ -153,6 +153,8 @@ pub fn drop_weight_test(opts: &DropWeightOptions, size_m: f64, ecs_kwh_t: f64, s
         seed,
         t10_energy: if opts.t10_at_nominal_energy { T10Energy::Nominal { ecs_kwh_t } } else { T10Energy::Received },
     })?;
+    w.check_initial_overlaps()?;
+    w.check_time_step_as(TimeStepKey::Fraction("dt_fraction", opts.dt_fraction))?;
     let e_f = w.ore_strength(p).map_or(f64::NAN, |s| s.fracture_energy_j_kg);
     // Contact time of the weight on the particle (Hertz, rough): a few of them bound the test.
     let max_steps = ((0.02 * size_m / v0.max(1e-3)).max(2e-4) / dt).ceil() as u64 * 20;

@@ -20,7 +20,7 @@ use crate::events::CollisionEvent;
 use crate::mesh::{MeshWall, TriMesh};
 use crate::spectrum::{AngularHistogram, Spectrum, SpectrumOptions};
 use crate::walls::{Drum, LifterBar};
-use crate::world::{DrumState, World};
+use crate::world::{DrumState, TimeStepKey, World};
 
 /// Shell liner profile (M-38).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -200,6 +200,10 @@ pub struct MillSpec {
     pub cutoff_j: f64,
     /// Threads of the force computation (results do not depend on it).
     pub threads: usize,
+    /// Build a charge of more than [`crate::world::MAX_PARTICLES`] balls (default `false`: such a
+    /// mill is refused with the estimate before anything is allocated).
+    #[serde(skip)]
+    pub allow_large: bool,
 }
 
 impl Default for MillSpec {
@@ -227,6 +231,7 @@ impl Default for MillSpec {
             measure_revolutions: 3.0,
             cutoff_j: 1e-4,
             threads: 1,
+            allow_large: false,
         }
     }
 }
@@ -371,6 +376,22 @@ impl MillSpec {
         let sizes = self.ball_size_distribution();
         validate_ball_sizes(&sizes)?;
         let v_total = self.ball_volume_m3();
+        // The count before anything is allocated (a 1 mm ball in the lab mill gives millions).
+        let estimate: f64 =
+            sizes.iter().map(|b| b.mass_fraction * v_total / (std::f64::consts::PI / 6.0 * b.diameter_m.powi(3))).sum();
+        crate::world::check_run_size(
+            &format!(
+                "the mill ({} x {} m, filling {}, balls of {:.4} .. {:.4} mm)",
+                self.diameter_m,
+                self.length_m,
+                self.filling,
+                1e3 * self.smallest_ball_m(),
+                1e3 * self.largest_ball_m()
+            ),
+            estimate,
+            self.allow_large,
+            "use larger balls (ball_mm, --ball-mm), a lower filling or a smaller mill",
+        )?;
         let mut counts = Vec::with_capacity(sizes.len());
         for b in &sizes {
             let v_ball = std::f64::consts::PI / 6.0 * b.diameter_m.powi(3);
@@ -539,6 +560,7 @@ impl MillSpec {
         // The balls in a spatial order, renewed at neighbour builds: the threads' ranges stay
         // regions of the charge as it mixes.
         w.sort_particles = true;
+        w.check_time_step_as(TimeStepKey::Seconds("dt_s (--dt-s)"))?;
         Ok(w)
     }
 

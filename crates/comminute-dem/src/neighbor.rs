@@ -6,8 +6,20 @@
 
 use glam::DVec3;
 
+use crate::error::{DemError, Result};
+
 /// A candidate pair `(i, j)`, `i < j`.
 pub type Pair = (u32, u32);
+
+/// The most pairs a neighbour list may hold: 4 Mi pairs, about 0.8 GB with the state the world
+/// keeps per listed pair (the pair, its 176-byte contact, its flags and periodic shift, about
+/// 200 bytes). Spheres that do not overlap have at most a few tens of neighbours each within the
+/// skin (a lab mill of 467 balls lists about 3,000 pairs; 100,000 particles about a million):
+/// a list beyond this means particles packed far more densely than spheres can be (progeny
+/// placed inside their parent) or fines among particles so large that the skin (0.2 of the
+/// largest radius) reaches thousands of them. The cell grid itself is bounded by the particle
+/// count (at most `8 n + 27` cells).
+pub const MAX_PAIRS: usize = 1 << 22;
 
 /// Builds the sorted list of pairs whose surfaces are closer than `skin` (m).
 ///
@@ -17,8 +29,10 @@ pub type Pair = (u32, u32);
 /// searches the cells within `2 r_i + skin` of its own; so with balls among fine progeny (size
 /// ratios of 10 and more) the fines search their neighbouring cells only and the cost stays
 /// linear in the particle count, and with one size it is the classic 27-cell search.
-pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>) {
-    build_pairs_periodic(pos, radius, skin, None, out);
+///
+/// Fails, without allocating further, when the list would hold more than [`MAX_PAIRS`] pairs.
+pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>) -> Result<()> {
+    build_pairs_periodic(pos, radius, skin, None, out)
 }
 
 /// [`build_pairs`] with, when `period_y` is `Some(L)`, a domain periodic along y with period
@@ -26,11 +40,17 @@ pub fn build_pairs(pos: &[DVec3], radius: &[f64], skin: f64, out: &mut Vec<Pair>
 /// their distance is that of the nearest image ([`periodic_shift`]). Positions outside the slice
 /// count at their image inside it. The caller ensures `L > 2 (2 r_max + skin)`, so that a pair
 /// meets at most one image within reach.
-pub fn build_pairs_periodic(pos: &[DVec3], radius: &[f64], skin: f64, period_y: Option<f64>, out: &mut Vec<Pair>) {
+pub fn build_pairs_periodic(
+    pos: &[DVec3],
+    radius: &[f64],
+    skin: f64,
+    period_y: Option<f64>,
+    out: &mut Vec<Pair>,
+) -> Result<()> {
     out.clear();
     let n = pos.len();
     if n < 2 {
-        return;
+        return Ok(());
     }
     let wrap = |p: DVec3| match period_y {
         Some(l) => DVec3::new(p.x, p.y.rem_euclid(l), p.z),
@@ -126,6 +146,9 @@ pub fn build_pairs_periodic(pos: &[DVec3], radius: &[f64], skin: f64, period_y: 
                     let reach = ri + rj + skin;
                     let d = nearest_image(pos[i] - pos[ju], period_y);
                     if d.length_squared() < reach * reach {
+                        if out.len() >= MAX_PAIRS {
+                            return Err(too_many_pairs(n, radius, skin));
+                        }
                         out.push(if i < ju { (i as u32, j) } else { (j, i as u32) });
                     }
                 }
@@ -133,6 +156,22 @@ pub fn build_pairs_periodic(pos: &[DVec3], radius: &[f64], skin: f64, period_y: 
         }
     }
     out.sort_unstable();
+    Ok(())
+}
+
+/// The error of a neighbour list beyond [`MAX_PAIRS`].
+fn too_many_pairs(n: usize, radius: &[f64], skin: f64) -> DemError {
+    let (lo, hi) = radius.iter().fold((f64::INFINITY, 0.0_f64), |(a, b), &r| (a.min(r), b.max(r)));
+    DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+        "the neighbour list of {n} particles would hold more than {MAX_PAIRS} pairs (about {:.1} GB with their \
+         contact state; radii {:.3e} .. {:.3e} m, skin {:.3e} m): the particles are packed far more densely than \
+         spheres can be, or fines sit among particles so much larger that each fine has thousands of neighbours; \
+         coarsen the finest size (e.g. a lower cutoff_ratio of the progeny) or fewer particles",
+        MAX_PAIRS as f64 * 200e-9,
+        lo,
+        hi,
+        skin
+    )))
 }
 
 /// The shift to add to a separation `dy` along a periodic axis of period `l` to get the
@@ -176,7 +215,7 @@ mod tests {
         }
         let radius: Vec<f64> = (0..n).map(|k| 0.01 + 0.01 * (k % 3) as f64).collect();
         let mut pairs = Vec::new();
-        build_pairs(&pos, &radius, 0.005, &mut pairs);
+        build_pairs(&pos, &radius, 0.005, &mut pairs).unwrap();
         let mut brute = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
@@ -203,7 +242,7 @@ mod tests {
         radius.push(0.001);
         let skin = 0.0025;
         let mut pairs = Vec::new();
-        build_pairs(&pos, &radius, skin, &mut pairs);
+        build_pairs(&pos, &radius, skin, &mut pairs).unwrap();
         let mut brute = Vec::new();
         for i in 0..pos.len() {
             for j in i + 1..pos.len() {
@@ -229,7 +268,7 @@ mod tests {
         }
         let skin = 0.0025;
         let mut pairs = Vec::new();
-        build_pairs_periodic(&pos, &radius, skin, Some(l), &mut pairs);
+        build_pairs_periodic(&pos, &radius, skin, Some(l), &mut pairs).unwrap();
         let mut brute = Vec::new();
         let mut across = 0;
         for i in 0..pos.len() {
@@ -248,7 +287,7 @@ mod tests {
         assert!(across > 20, "pairs through the boundary: {across}");
         // Without the period those pairs are missed.
         let mut plain = Vec::new();
-        build_pairs(&pos, &radius, skin, &mut plain);
+        build_pairs(&pos, &radius, skin, &mut plain).unwrap();
         assert_eq!(plain.len() + across, brute.len());
         assert_eq!(periodic_shift(0.1, l), -l);
         assert_eq!(periodic_shift(-0.06, l), l);

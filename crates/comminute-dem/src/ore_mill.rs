@@ -32,7 +32,7 @@ use crate::events::{CollisionEvent, CollisionKind};
 use crate::mill::MillSpec;
 use crate::neighbor::nearest_image;
 use crate::walls::WallContacts;
-use crate::world::World;
+use crate::world::{TimeStepKey, World};
 
 /// The ore charge of a mill.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -240,6 +240,22 @@ impl OreMillSpec {
         let v_drum = std::f64::consts::PI * (0.5 * m.diameter_m).powi(2) * m.length_m;
         let eps = m.bed_porosity;
         let ore_mass = c.powder_filling * m.filling * eps * v_drum * (1.0 - eps) * c.elastic.density_kg_m3;
+        // The particle count before anything is allocated: the feed, and the lattice its
+        // largest size is inserted on.
+        let mp_of = |d: f64| c.elastic.density_kg_m3 * std::f64::consts::PI / 6.0 * d.powi(3);
+        let n_feed: f64 =
+            c.feed_sizes_m.iter().zip(&c.feed_mass_fractions).map(|(&d, &f)| (f * ore_mass / mp_of(d)).round()).sum();
+        let d_largest = c.feed_sizes_m.iter().fold(0.0_f64, |a, &b| a.max(b));
+        let n_sites = v_drum / (1.05 * d_largest).powi(3);
+        crate::world::check_run_size(
+            &format!(
+                "the ore charge ({ore_mass:.3} kg of feed sizes {:?} m, and its insertion lattice)",
+                c.feed_sizes_m
+            ),
+            n_balls as f64 + n_feed.max(n_sites),
+            m.allow_large,
+            "use coarser feed sizes, a lower powder filling or a smaller mill",
+        )?;
         let mut feed: Vec<f64> = Vec::new();
         for (&d, &f) in c.feed_sizes_m.iter().zip(&c.feed_mass_fractions) {
             let mp = c.elastic.density_kg_m3 * std::f64::consts::PI / 6.0 * d.powi(3);
@@ -302,6 +318,11 @@ impl OreMillSpec {
         if let Some(ds) = &mut w.drum {
             ds.omega = m.omega();
         }
+        w.check_time_step_as(if w.dt < m.time_step() {
+            TimeStepKey::Fraction("dt_fraction", self.dt_fraction)
+        } else {
+            TimeStepKey::Seconds("dt_s (--dt-s)")
+        })?;
         Ok((w, n_balls, feed.len()))
     }
 }

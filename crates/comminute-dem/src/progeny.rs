@@ -36,7 +36,7 @@ use glam::DVec3;
 use rand::RngExt;
 use serde::Serialize;
 
-use crate::error::Result;
+use crate::error::{DemError, Result};
 
 /// King's cumulative fraction (0..1) of the progeny finer than `x_over_d` times the parent size
 /// (M-3): `t_n` at `n = 1 / x_over_d`.
@@ -93,16 +93,46 @@ impl ProgenySpec {
             }
             .into());
         }
-        if self.classes_per_octave == 0 {
-            return Err(CoreError::InsufficientData("classes_per_octave must be at least 1".into()).into());
-        }
-        Ok(())
+        check_counts(self.classes_per_octave, self.placement_tries)
     }
 
     /// Mass of the parent (kg).
     pub fn parent_mass_kg(&self) -> f64 {
         sphere_mass(self.density_kg_m3, self.parent_diameter_m)
     }
+}
+
+/// The most progeny classes per octave (`classes_per_octave`): 64 classes per factor of 2 in
+/// size is far finer than any sieve series (4 is the default).
+pub const MAX_CLASSES_PER_OCTAVE: usize = 64;
+
+/// The most placement tries per progeny sphere (`placement_tries`): each try of the largest
+/// [`MAX_CHECKED`] spheres tests the siblings placed so far, so a breakage costs up to
+/// `tries x 200^2 / 2` distance tests (20 million at this bound).
+pub const MAX_PLACEMENT_TRIES: usize = 1_000;
+
+/// The most progeny spheres of one breakage event: the generation stops with an error beyond it
+/// (the count grows as the cube of the parent-to-cut-off size ratio), before the world holds
+/// them. The limit of a whole run, [`crate::world::MAX_PARTICLES`].
+pub const MAX_PROGENY: usize = crate::world::MAX_PARTICLES;
+
+/// Checks the counts of the progeny settings (`classes_per_octave`, `placement_tries`) against
+/// their bounds.
+pub fn check_counts(classes_per_octave: usize, placement_tries: usize) -> Result<()> {
+    if classes_per_octave == 0 || classes_per_octave > MAX_CLASSES_PER_OCTAVE {
+        return Err(CoreError::InsufficientData(format!(
+            "classes_per_octave = {classes_per_octave}: it must be at least 1 and at most {MAX_CLASSES_PER_OCTAVE}"
+        ))
+        .into());
+    }
+    if placement_tries > MAX_PLACEMENT_TRIES {
+        return Err(CoreError::InsufficientData(format!(
+            "placement_tries = {placement_tries}: at most {MAX_PLACEMENT_TRIES} tries per progeny sphere (each try \
+             tests up to {MAX_CHECKED} siblings)"
+        ))
+        .into());
+    }
+    Ok(())
 }
 
 fn sphere_mass(rho: f64, d: f64) -> f64 {
@@ -188,6 +218,9 @@ pub fn generate_progeny<R: rand::Rng + ?Sized>(spec: &ProgenySpec, rng: &mut R) 
             };
             let m = sphere_mass(rho, d);
             if m <= budget && placed_mass + m <= m0 {
+                if diameters.len() >= MAX_PROGENY {
+                    return Err(too_many_progeny(spec));
+                }
                 diameters.push(d);
                 placed_mass += m;
                 budget -= m;
@@ -245,6 +278,18 @@ pub fn generate_progeny<R: rand::Rng + ?Sized>(spec: &ProgenySpec, rng: &mut R) 
         parent_mass_kg: m0,
         overlapping,
     })
+}
+
+/// The error of a breakage event with more than [`MAX_PROGENY`] progeny.
+fn too_many_progeny(spec: &ProgenySpec) -> DemError {
+    CoreError::InsufficientData(format!(
+        "a parent of {:.4} mm breaks into more than {MAX_PROGENY} progeny spheres down to the cut-off of {:.4} mm \
+         (parent / cut-off = {:.1}): raise the cut-off diameter (a lower cutoff_ratio)",
+        1e3 * spec.parent_diameter_m,
+        1e3 * spec.cutoff_diameter_m,
+        spec.parent_diameter_m / spec.cutoff_diameter_m
+    ))
+    .into()
 }
 
 /// Sub-intervals per size class for the sizes' distribution inside the class.

@@ -51,7 +51,7 @@ use crate::events::CollisionEvent;
 use crate::mesh::{MeshMotion, MeshWall};
 use crate::spectrum::{Spectrum, SpectrumOptions};
 use crate::walls::Plane;
-use crate::world::World;
+use crate::world::{TimeStepKey, World};
 
 /// One particle of a scene.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -297,18 +297,6 @@ impl SceneSpec {
             let i = w.add_sphere(p.position_m, p.velocity_m_s, p.radius_m, m.density_kg_m3, p.material);
             w.omega[i] = p.omega_rad_s;
         }
-        for i in 0..self.particles.len() {
-            for j in i + 1..self.particles.len() {
-                let (a, b) = (&self.particles[i], &self.particles[j]);
-                if a.position_m.distance(b.position_m) < 0.9 * (a.radius_m + b.radius_m) {
-                    return Err(DemError::Insertion(format!(
-                        "particles {} and {} overlap by more than 10 % of their radii",
-                        i + 1,
-                        j + 1
-                    )));
-                }
-            }
-        }
         w.planes = self.planes.clone();
         let d_max = self.particles.iter().fold(0.0_f64, |m, p| m.max(2.0 * p.radius_m));
         for (k, m) in self.meshes.iter().enumerate() {
@@ -323,6 +311,13 @@ impl SceneSpec {
             m.mesh = m.mesh.with_grid(0.4 * d_max, 0.5 * d_max)?;
             w.meshes.push(m);
         }
+        // Particles (ids 0, 1, .. in the order of the list) must not start in each other or in
+        // the walls, and the time step must resolve the stiffest contact.
+        w.check_initial_overlaps()?;
+        w.check_time_step_as(match self.dt_s {
+            Some(_) => TimeStepKey::Seconds("dt_s"),
+            None => TimeStepKey::Fraction("dt_fraction", self.dt_fraction),
+        })?;
         if let Some(b) = &self.breakage {
             w.enable_breakage(b.spec(&mats, &self.wall_material)?)?;
         }

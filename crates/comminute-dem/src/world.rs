@@ -157,6 +157,9 @@ struct WallHit {
     drum_torque: f64,
     drum_torque_rolling: f64,
     wall_work: f64,
+    /// The work of the walls that are not the drum's (translating planes and meshes), for the
+    /// energy watchdog only.
+    other_wall_work: f64,
     e_n: f64,
     e_t: f64,
     /// Loading power of the wall contacts (W), for the breakage energy.
@@ -205,6 +208,8 @@ struct BlockTotals {
     drum_torque_rolling: f64,
     /// The walls' work (J).
     wall_work: f64,
+    /// The work of the walls that are not the drum's (J, for the energy watchdog).
+    other_wall_work: f64,
     /// `tau . Omega_wall` of the rolling torques against a turning wall (W, for the rolling
     /// work).
     rolling_spin: f64,
@@ -672,6 +677,14 @@ pub struct World {
     /// checked.
     #[serde(default = "default_max_overlap_fraction")]
     pub max_overlap_fraction: f64,
+    /// The longest time step [`World::run`] accepts, as a fraction of the critical time step of
+    /// the stiffest contact ([`World::check_time_step`]; default
+    /// [`DEFAULT_MAX_TIME_STEP_FRACTION`]).
+    #[serde(default = "default_max_time_step_fraction")]
+    pub max_time_step_fraction: f64,
+    /// The energy watchdog ([`World::check_energy`]).
+    #[serde(skip)]
+    watch: Watchdog,
 }
 
 /// Default of [`World::max_overlap_fraction`]: 10 % of the radius, about ten times the largest
@@ -680,6 +693,188 @@ pub const DEFAULT_MAX_OVERLAP_FRACTION: f64 = 0.1;
 
 fn default_max_overlap_fraction() -> f64 {
     DEFAULT_MAX_OVERLAP_FRACTION
+}
+
+/// The largest time step accepted, as a fraction of the critical time step of the stiffest
+/// contact ([`World::critical_time_step`]); the default of [`World::max_time_step_fraction`].
+///
+/// Why 0.5: the usual choice is 0.1 to 0.2 of the Rayleigh time (M-37; LIGGGHTS warns above
+/// 20 % of it, EDEM's guidance is 20 % for dense systems and up to 40 % for loose ones), and
+/// every shipped example, default and test runs at 0.28 of it or less (a default
+/// `dt_fraction = 0.2` of an ore's Rayleigh time against a steel anvil). Above half of it a
+/// Hertz contact at 10 m/s is resolved by fewer than six steps, a linear one by two, and
+/// velocity Verlet stops being stable for a linear spring at `2 / pi = 0.64` of its
+/// `pi sqrt(m*/k)`: a step beyond that creates energy. So 0.5 leaves room for a user who trades
+/// accuracy for speed (0.3 .. 0.4), and refuses only what cannot be right.
+pub const DEFAULT_MAX_TIME_STEP_FRACTION: f64 = 0.5;
+
+fn default_max_time_step_fraction() -> f64 {
+    DEFAULT_MAX_TIME_STEP_FRACTION
+}
+
+/// The most particles a mill, ore-mill or drop-weight run builds unless the user asks for a
+/// large run (`allow_large`, `--allow-large`): 100,000, about 0.3 GB ([`BYTES_PER_PARTICLE`]).
+/// The largest shipped runs stay far below it: the 1.8 m slice of `comminute validate ct13` has
+/// about 4,200 balls, the lab mill with 15 mm balls 2,200, the default lab mill 467.
+pub const MAX_PARTICLES: usize = 100_000;
+
+/// The memory a particle takes in a run, for the estimates of [`check_run_size`]: its state
+/// (about 0.4 kB), its six wall-contact slots (1.1 kB) and its share of the neighbour list (about
+/// six pairs of 200 bytes), rounded up.
+pub const BYTES_PER_PARTICLE: f64 = 3_000.0;
+
+/// Refuses a run of about `particles` particles (an estimate made before anything is allocated)
+/// above [`MAX_PARTICLES`] unless `allow_large`; `what` says what was estimated and `fix` what the
+/// user can change. The message gives the estimate, its memory, the limit and the flag.
+pub fn check_run_size(what: &str, particles: f64, allow_large: bool, fix: &str) -> Result<()> {
+    if !particles.is_finite() || particles > u32::MAX as f64 {
+        return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+            "{what}: about {particles:.3e} particles, more than any run can hold (at most {} particles); {fix}",
+            u32::MAX
+        ))));
+    }
+    if particles > MAX_PARTICLES as f64 && !allow_large {
+        return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+            "{what}: about {:.0} particles, about {:.1} GB of memory, above the {MAX_PARTICLES} particles a run takes \
+             unless asked: {fix}, or ask for a large run (allow_large = true, or --allow-large)",
+            particles,
+            particles * BYTES_PER_PARTICLE * 1e-9
+        ))));
+    }
+    Ok(())
+}
+
+/// The contact that sets the critical time step of a world ([`World::critical_time_step`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CriticalStep {
+    /// The critical time step (s).
+    pub time_s: f64,
+    /// The particle (its id, [`World::id`]).
+    pub particle: u32,
+    /// Its radius (m).
+    pub radius_m: f64,
+    /// Against a wall (drum, plane or mesh); otherwise against another particle.
+    pub wall: bool,
+    /// The material of the other particle (for particle-particle contacts).
+    pub other_material: u32,
+    /// Linear spring-dashpot (`pi sqrt(m*/K_n)`); otherwise Hertz (the Rayleigh time scaled).
+    pub linear: bool,
+}
+
+impl CriticalStep {
+    /// A description for messages: which contact, which particle, which estimate.
+    pub fn describe(&self) -> String {
+        let with =
+            if self.wall { "a wall".to_string() } else { format!("a particle of material {}", self.other_material) };
+        let how = if self.linear {
+            "pi sqrt(m*/K_n) of the linear spring, M-34"
+        } else {
+            "the Rayleigh time of the particle scaled to the contact's Hertz stiffness, M-37"
+        };
+        format!(
+            "particle {} ({:.4} mm radius) against {with}: {:.4e} s, {how}",
+            self.particle,
+            1e3 * self.radius_m,
+            self.time_s
+        )
+    }
+}
+
+/// How the user gave the time step, for the messages of [`World::check_time_step_as`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TimeStepKey<'a> {
+    /// A time step in seconds under this key (e.g. `dt_s`, `--dt-s`).
+    Seconds(&'a str),
+    /// A fraction of a Rayleigh time under this key (e.g. `dt_fraction`), with its value.
+    Fraction(&'a str, f64),
+}
+
+impl TimeStepKey<'_> {
+    fn name(&self) -> &str {
+        match self {
+            TimeStepKey::Seconds(k) | TimeStepKey::Fraction(k, _) => k,
+        }
+    }
+}
+
+/// The energy watchdog's tolerance: a run stops with [`DemError::Unstable`] when the energy
+/// balance shows more than this fraction of the run's energy scale created from nothing (see
+/// [`World::check_energy`]).
+///
+/// The balance `E_kin + E_pot - E_0 + dissipated - wall work` (with `E_0` the kinetic,
+/// potential and elastic contact energy at the baseline) stays within a few per cent of the
+/// scale in a resolved run (the dissipation is booked consistently with the integrator; the
+/// elastic energy of the contacts at a check, not counted then, only lowers it). A step too long
+/// for the stiffness multiplies the energy of every collision it resolves (a 0.016 J collision
+/// became 19,051 J), so half the scale separates the two by orders of magnitude.
+pub const ENERGY_TOLERANCE: f64 = 0.5;
+
+/// The largest elastic energy an initial overlap may hold, as a fraction of the energy scale of
+/// the particles involved ([`World::check_initial_overlaps`]).
+///
+/// The bound: an overlap `delta` stores `U = 8/15 E* sqrt(R*) delta^(5/2)` (Hertz, M-35) or
+/// `K_n delta^2 / 2` (linear, M-34), and the first steps release it as kinetic energy. Against
+/// the energy the particles have anyway, `E = m* |v_rel|^2 / 2 + m* g (R_i + R_j)` (their
+/// relative motion, and a fall through their diameters for particles at rest; the particle's
+/// mass and radius at a wall), `U <= 0.01 E` adds at most 1 % to the run's energy: for two
+/// 25 mm steel balls (CT13) at rest that is 7 um (0.056 % of the radius, well above the round-off
+/// of positions written with micrometres). The 10 % of the radius allowed before stores 33 J,
+/// 4,300 times their energy scale of 7.8 mJ (a 4 % overlap multiplied a scene's kinetic energy
+/// by 340). Overlaps below `1e-9` of the radius (round-off) are
+/// always accepted.
+pub const INITIAL_OVERLAP_ENERGY_FRACTION: f64 = 0.01;
+
+/// `Some(largest overlap allowed)` when an initial overlap `delta` (m) of a contact with
+/// parameters `p` and effective radius `r_eff` stores more than
+/// [`INITIAL_OVERLAP_ENERGY_FRACTION`] of `scale` (J); `r_min` sets the round-off floor.
+fn overlap_refused(p: &PairParams, delta: f64, r_eff: f64, r_min: f64, scale: f64) -> Option<f64> {
+    if delta.is_nan() || delta <= 1e-9 * r_min {
+        return None;
+    }
+    let budget = INITIAL_OVERLAP_ENERGY_FRACTION * scale;
+    if p.normal_elastic_energy(delta, r_eff) <= budget {
+        return None;
+    }
+    // The overlap whose energy is the budget (U grows with delta: bisection).
+    let (mut lo, mut hi) = (0.0, delta);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if p.normal_elastic_energy(mid, r_eff) <= budget { lo = mid } else { hi = mid }
+    }
+    Some(lo.max(1e-9 * r_min))
+}
+
+/// A wall of a contact query, for messages.
+fn wall_name(id: u32) -> String {
+    use crate::walls::{WALL_LIFTER_BASE, WALL_SHELL};
+    match id {
+        WALL_SHELL => "the drum's shell".into(),
+        WALL_END_Y0 => "the drum's end plate at y = 0".into(),
+        WALL_END_YL => "the drum's end plate at y = L".into(),
+        k if (WALL_LIFTER_BASE..1000).contains(&k) => format!("lifter {}", k - WALL_LIFTER_BASE),
+        k if (1000..MESH_WALL_ID_BASE).contains(&k) => format!("plane {}", k - 1000),
+        _ => "a mesh wall".into(),
+    }
+}
+
+/// The state of the energy watchdog ([`World::check_energy`]), not saved: a restored world
+/// starts a new baseline.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Watchdog {
+    /// A baseline is set.
+    active: bool,
+    /// Kinetic + potential + elastic energy at the baseline (J).
+    base: f64,
+    /// Dissipated energy less the work of the moving walls since the baseline (J).
+    ledger: f64,
+    /// The energy that passed through the balance since the baseline: dissipation and the
+    /// magnitude of the wall work, step by step (J).
+    throughput: f64,
+    /// The largest kinetic energy seen, at the baseline and the checks (J).
+    ke_max: f64,
+    /// Kinetic + potential energy and particle count at the end of the last run, to tell an
+    /// edit of the state between runs (which starts a new baseline).
+    end: Option<(u64, usize)>,
 }
 
 impl World {
@@ -739,6 +934,8 @@ impl World {
             id: Vec::new(),
             next_id: 0,
             max_overlap_fraction: DEFAULT_MAX_OVERLAP_FRACTION,
+            max_time_step_fraction: DEFAULT_MAX_TIME_STEP_FRACTION,
+            watch: Watchdog::default(),
         }
     }
 
@@ -963,25 +1160,25 @@ impl World {
             .sum()
     }
 
-    pub(crate) fn ensure_neighbours(&mut self) {
+    pub(crate) fn ensure_neighbours(&mut self) -> Result<()> {
         let max_d2 = if self.ref_pos.len() == self.len() {
             self.pos.iter().zip(&self.ref_pos).fold(0.0_f64, |m, (p, r)| m.max(p.distance_squared(*r)))
         } else {
             f64::INFINITY
         };
-        self.ensure_neighbours_moved(max_d2);
+        self.ensure_neighbours_moved(max_d2)
     }
 
     /// [`World::ensure_neighbours`] given the largest squared displacement of a particle since the
     /// last build (`INFINITY` when unknown).
-    fn ensure_neighbours_moved(&mut self, max_d2: f64) {
+    fn ensure_neighbours_moved(&mut self, max_d2: f64) -> Result<()> {
         let n = self.len();
         if self.skin == 0.0 {
             self.skin = self.neighbour_skin();
         }
         let half = 0.5 * self.skin;
         if self.ref_pos.len() == n && max_d2 <= half * half {
-            return;
+            return Ok(());
         }
         let period = self.period_y();
         if let Some(l) = period {
@@ -992,7 +1189,7 @@ impl World {
         }
         self.sort_spatially();
         let mut new_pairs = Vec::with_capacity(self.pairs.len().max(4 * n));
-        build_pairs_periodic(&self.pos, &self.radius, self.skin, period, &mut new_pairs);
+        build_pairs_periodic(&self.pos, &self.radius, self.skin, period, &mut new_pairs)?;
         self.pair_shift.clear();
         if let Some(l) = period {
             let pos = &self.pos;
@@ -1037,6 +1234,7 @@ impl World {
         self.ref_pos = self.pos.clone();
         self.rebuilds += 1;
         self.refresh_wall_caches();
+        Ok(())
     }
 
     /// The mesh candidates and [`World::wall_clear`], from the positions of the last neighbour
@@ -1547,6 +1745,7 @@ impl World {
         let mut drum_torque = 0.0;
         let mut drum_torque_rolling = 0.0;
         let mut wall_work = 0.0;
+        let mut other_wall_work = 0.0;
         let mut wall_contacts = 0u64;
         let mut rolling_spin = 0.0;
         for (out, sums) in self.block_out[pair_blocks..blocks].iter().zip(&self.block_sums[pair_blocks..]) {
@@ -1557,6 +1756,7 @@ impl World {
             drum_torque += b.drum_torque;
             drum_torque_rolling += b.drum_torque_rolling;
             wall_work += b.wall_work;
+            other_wall_work += b.other_wall_work;
             rolling_spin += b.rolling_spin;
             if sums.events > 0 {
                 self.events.extend(out.events.iter().map(|e| e.with_ids(&self.id)));
@@ -1587,6 +1787,9 @@ impl World {
         tot.e_tangential += e_t;
         tot.e_rolling += e_rolling * dt;
         tot.time += dt;
+        let diss = e_n + e_t + e_rolling * dt;
+        self.watch.ledger += diss - wall_work - other_wall_work;
+        self.watch.throughput += diss.abs() + wall_work.abs() + other_wall_work.abs();
         tot.pair_contact_steps += pair_contacts;
         tot.wall_contact_steps += wall_contacts;
         tot.steps += 1;
@@ -1610,7 +1813,13 @@ impl World {
                 t.n
             ))));
         }
+        self.check_time_step()?;
         self.start_team()?;
+        // The state may have been edited since the last run: a new baseline for the watchdog.
+        let n_now = self.len();
+        if self.watch.end != Some(((self.kinetic_energy() + self.potential_energy()).to_bits(), n_now)) {
+            self.watch_baseline();
+        }
         // The drum, the walls or the skin may have been edited between runs.
         self.ensure_wall_caches();
         // Within a run the drum turns, its lifters stay.
@@ -1618,7 +1827,9 @@ impl World {
         // The kick factors follow the masses, which change within a run only by breakage (which
         // updates them); between runs the public fields may have been edited.
         self.update_kicks(0.5 * self.dt);
-        self.run_here(n)
+        self.run_here(n)?;
+        self.watch.end = Some(((self.kinetic_energy() + self.potential_energy()).to_bits(), self.len()));
+        Ok(())
     }
 
     fn run_here(&mut self, n: u64) -> Result<()> {
@@ -1638,11 +1849,12 @@ impl World {
         if self.steps == 0 && self.ref_pos.is_empty() {
             self.vel_pred.copy_from_slice(&self.vel);
             self.omega_pred.copy_from_slice(&self.omega);
-            self.ensure_neighbours();
+            self.ensure_neighbours()?;
             self.forces(false, None);
             self.check_overlaps()?;
             self.reset_totals();
             self.events.clear();
+            self.watch_baseline();
         }
         if self.kick.len() != self.len() {
             self.update_kicks(h);
@@ -1672,6 +1884,8 @@ impl World {
         self.steps += 1;
         if self.breakage.as_ref().is_some_and(|b| !b.pending.is_empty()) {
             self.apply_breakage()?;
+            // Breakage moves mass and energy between particles and the fines: a new baseline.
+            self.watch.active = false;
             self.update_kicks(h);
             for (((vp, wp), (v, w)), (f, (tq, k))) in self
                 .vel_pred
@@ -1683,15 +1897,16 @@ impl World {
                 *vp = *v + *f * k[0];
                 *wp = *w + *tq * k[1];
             }
-            self.ensure_neighbours();
+            self.ensure_neighbours()?;
         } else {
-            self.ensure_neighbours_moved(max_d2);
+            self.ensure_neighbours_moved(max_d2)?;
         }
         // The forces and the second half kick (with the rolling work at the end-of-step spins).
         self.forces(true, (then_drift && self.len() <= FUSED_DRIFT_MAX).then_some(dt));
         self.check_overlaps()?;
         if self.steps.is_multiple_of(256) {
             self.check()?;
+            self.check_energy()?;
         }
         Ok(())
     }
@@ -1767,6 +1982,289 @@ impl World {
             });
         }
         Ok(())
+    }
+
+    /// The critical time step of the stiffest contact the world's particles can have (`None`
+    /// without particles). Per particle, material and contact kind:
+    ///
+    /// * Hertz (M-35): the Rayleigh time of the particle (M-37,
+    ///   `T_R = pi R sqrt(rho / G) / (0.1631 nu + 0.8766)`, `rho` from its mass and radius; `G`
+    ///   and `nu` of the material the particle-particle parameters of its own material stand
+    ///   for, `nu = (q - 4) / (q - 2)` with `q = E* / G*` and `G = E* (1 - nu)`, exact for a pair
+    ///   of one material), scaled to the contact by the ratio of Hertz contact durations at equal
+    ///   impact speed, `(m*^2 / (R* E*^2))^(1/5)` (the speed cancels): 1 against a particle of
+    ///   its own material and size, `2^(1/5) (E*_self / E*_wall)^(2/5)` against a wall (the
+    ///   particle's mass and radius), `(E*_self / E*_pair)^(2/5)` against another material (at
+    ///   its own size; a smaller partner is covered by the partner's own estimate).
+    /// * Linear spring-dashpot (M-34): `pi sqrt(m* / K_n)`, `m* = m / 2` against a particle,
+    ///   `m` against a wall.
+    ///
+    /// Walls count when the world has a drum, a plane or a mesh. The estimate needs the
+    /// smallest `m / R` (Hertz) and `m` (linear) of each material only: one pass over the
+    /// particles.
+    pub fn critical_time_step(&self) -> Option<CriticalStep> {
+        let groups = self.materials.as_ref().map_or(1, |t| t.n);
+        let group = |i: usize| if self.materials.is_some() { self.material[i] as usize } else { 0 };
+        // Per group: (smallest m / r, its index), (smallest m, its index), particles.
+        let mut by = vec![((f64::INFINITY, 0usize), (f64::INFINITY, 0usize), 0usize); groups];
+        for i in 0..self.len() {
+            let Some(g) = by.get_mut(group(i)) else { continue };
+            let (m, r) = (self.mass[i], self.radius[i]);
+            if m / r < g.0.0 {
+                g.0 = (m / r, i);
+            }
+            if m < g.1.0 {
+                g.1 = (m, i);
+            }
+            g.2 += 1;
+        }
+        let walls = self.drum.is_some() || !self.planes.is_empty() || !self.meshes.is_empty();
+        let total = self.len();
+        let mut best: Option<CriticalStep> = None;
+        let mut consider = |c: CriticalStep| {
+            if c.time_s.is_finite() && c.time_s > 0.0 && best.is_none_or(|b| c.time_s < b.time_s) {
+                best = Some(c);
+            }
+        };
+        for (g, &((_, ih), (_, il), count)) in by.iter().enumerate() {
+            if count == 0 {
+                continue;
+            }
+            let gu = g as u32;
+            let own = pair_params(&self.materials, &self.ball_ball, gu, gu);
+            let mut contacts: Vec<(Option<u32>, &PairParams)> = Vec::new();
+            if walls {
+                contacts.push((None, wall_params(&self.materials, &self.ball_wall, gu)));
+            }
+            for (h, other) in by.iter().enumerate() {
+                // A particle meets another of its own material only if there are two.
+                if other.2 > usize::from(h == g) || (h == g && total > 1 && count > 1) {
+                    contacts.push((Some(h as u32), pair_params(&self.materials, &self.ball_ball, gu, h as u32)));
+                }
+            }
+            for (other, p) in contacts {
+                let wall = other.is_none();
+                let c = match p.normal {
+                    crate::contact::NormalModel::LinearSpringDashpot { kn_n_per_m, .. } => {
+                        let m_eff = if wall { self.mass[il] } else { 0.5 * self.mass[il] };
+                        CriticalStep {
+                            time_s: std::f64::consts::PI * (m_eff / kn_n_per_m).sqrt(),
+                            particle: self.id(il),
+                            radius_m: self.radius[il],
+                            wall,
+                            other_material: other.unwrap_or(0),
+                            linear: true,
+                        }
+                    }
+                    crate::contact::NormalModel::HertzMindlin => {
+                        let reference =
+                            if matches!(own.normal, crate::contact::NormalModel::HertzMindlin) { own } else { p };
+                        let q = reference.e_star / reference.g_star;
+                        let nu = ((q - 4.0) / (q - 2.0)).clamp(-0.99, 0.5);
+                        let g_mod = reference.e_star * (1.0 - nu);
+                        let (m, r) = (self.mass[ih], self.radius[ih]);
+                        let rho = m / (4.0 / 3.0 * std::f64::consts::PI * r * r * r);
+                        let t_r = std::f64::consts::PI * r * (rho / g_mod).sqrt() / (0.1631 * nu + 0.8766);
+                        let scale = (reference.e_star / p.e_star).powf(0.4) * if wall { 2f64.powf(0.2) } else { 1.0 };
+                        CriticalStep {
+                            time_s: t_r * scale,
+                            particle: self.id(ih),
+                            radius_m: r,
+                            wall,
+                            other_material: other.unwrap_or(0),
+                            linear: false,
+                        }
+                    }
+                };
+                consider(c);
+            }
+        }
+        best
+    }
+
+    /// [`World::check_time_step_as`] with the key `dt` (the world's [`World::dt`]).
+    pub fn check_time_step(&self) -> Result<()> {
+        self.check_time_step_as(TimeStepKey::Seconds("dt"))
+    }
+
+    /// Refuses a time step that is zero, negative, not finite, or longer than
+    /// [`World::max_time_step_fraction`] of the critical time step of the stiffest contact
+    /// ([`World::critical_time_step`]); the message names the user's `key`, the contact and
+    /// particle that set the limit, the limit, and what to do. [`World::run`] calls it before
+    /// stepping; the specs call it as they build, with the key the user wrote.
+    pub fn check_time_step_as(&self, key: TimeStepKey<'_>) -> Result<()> {
+        let dt = self.dt;
+        let bad = |m: String| Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(m)));
+        if !(dt.is_finite() && dt > 0.0) {
+            return match key {
+                TimeStepKey::Seconds(k) => {
+                    bad(format!("{k} = {dt} s: the time step must be a positive, finite number of seconds"))
+                }
+                TimeStepKey::Fraction(k, f) => {
+                    bad(format!("{k} = {f} gives the time step {dt} s: it must be a positive, finite fraction"))
+                }
+            };
+        }
+        let limit = self.max_time_step_fraction;
+        let Some(c) = self.critical_time_step() else { return Ok(()) };
+        let ratio = dt / c.time_s;
+        if ratio > limit {
+            let what = match key {
+                TimeStepKey::Seconds(k) => format!("{k} = {dt} s"),
+                TimeStepKey::Fraction(k, f) => format!("{k} = {f} (a time step of {dt:.4e} s)"),
+            };
+            let fix = match key {
+                TimeStepKey::Seconds(_) => format!("{:.3e} s", limit * c.time_s),
+                TimeStepKey::Fraction(_, f) => format!("{:.3}", f * limit / ratio),
+            };
+            return bad(format!(
+                "{what} is {ratio:.3} times the critical time step of the stiffest contact ({}); the limit is {limit} \
+                 of it, beyond which the contacts are not resolved and the run creates energy: set {} below {fix} \
+                 (0.1 to 0.2 of the critical time step is the usual choice)",
+                c.describe(),
+                key.name()
+            ));
+        }
+        Ok(())
+    }
+
+    /// Refuses particles that start overlapping each other or a wall (the drum's shell, end
+    /// plates and lifters, a plane, a mesh) by more than [`INITIAL_OVERLAP_ENERGY_FRACTION`] of
+    /// their energy scale in elastic energy (see there for the bound), naming the particles by id
+    /// ([`World::id`]), the overlap, its energy and the largest overlap allowed. The specs call it
+    /// as they build (scenes, drop-weight tests); [`World::run`] does not (a world built by hand
+    /// may start in contact on purpose, [`World::max_overlap_fraction`] bounds it there).
+    pub fn check_initial_overlaps(&self) -> Result<()> {
+        let g = self.gravity.length();
+        let mut pairs = Vec::new();
+        build_pairs_periodic(&self.pos, &self.radius, 0.0, self.period_y(), &mut pairs)?;
+        for &(i, j) in &pairs {
+            let (i, j) = (i as usize, j as usize);
+            let d = crate::neighbor::nearest_image(self.pos[i] - self.pos[j], self.period_y()).length();
+            let delta = self.radius[i] + self.radius[j] - d;
+            let (ri, rj) = (self.radius[i], self.radius[j]);
+            let r_eff = ri * rj / (ri + rj);
+            let m_eff = self.mass[i] * self.mass[j] / (self.mass[i] + self.mass[j]);
+            let scale = 0.5 * m_eff * (self.vel[i] - self.vel[j]).length_squared() + m_eff * g * (ri + rj);
+            let p = pair_params(&self.materials, &self.ball_ball, self.material[i], self.material[j]);
+            if let Some(allowed) = overlap_refused(p, delta, r_eff, ri.min(rj), scale) {
+                return Err(DemError::Insertion(format!(
+                    "particles {} and {} start overlapping by {delta:.3e} m ({:.3} % of the smaller radius): its elastic \
+                     energy, {:.3e} J, would be released at the first step, more than {} % of their energy scale \
+                     {scale:.3e} J (relative motion and a fall through their diameters); place them at most \
+                     {allowed:.3e} m into each other",
+                    self.id(i),
+                    self.id(j),
+                    100.0 * delta / ri.min(rj),
+                    p.normal_elastic_energy(delta, r_eff),
+                    100.0 * INITIAL_OVERLAP_ENERGY_FRACTION
+                )));
+            }
+        }
+        let mut out = WallContacts::default();
+        for i in 0..self.len() {
+            let r = self.radius[i];
+            self.wall_contacts_at(self.pos[i], r, &mut out);
+            let p = wall_params(&self.materials, &self.ball_wall, self.material[i]);
+            let scale = 0.5 * self.mass[i] * self.vel[i].length_squared() + self.mass[i] * g * r;
+            for c in out.iter() {
+                if let Some(allowed) = overlap_refused(p, c.overlap_m, r, r, scale) {
+                    return Err(DemError::Insertion(format!(
+                        "particle {} starts {:.3e} m ({:.3} % of its radius) into {}: its elastic energy, {:.3e} J, \
+                         would be released at the first step, more than {} % of its energy scale {scale:.3e} J \
+                         (its motion and a fall through its radius); place it at most {allowed:.3e} m into the wall",
+                        self.id(i),
+                        c.overlap_m,
+                        100.0 * c.overlap_m / r,
+                        wall_name(c.wall_id),
+                        p.normal_elastic_energy(c.overlap_m, r),
+                        100.0 * INITIAL_OVERLAP_ENERGY_FRACTION
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts a new baseline of the energy watchdog: the kinetic, potential and elastic contact
+    /// energy now.
+    fn watch_baseline(&mut self) {
+        let ke = self.kinetic_energy();
+        self.watch = Watchdog {
+            active: true,
+            base: ke + self.potential_energy() + self.contact_elastic_energy(),
+            ledger: 0.0,
+            throughput: 0.0,
+            ke_max: ke,
+            end: None,
+        };
+    }
+
+    /// The energy watchdog, run every 256 steps: fails with [`DemError::Unstable`] when the
+    /// energy balance since the baseline (set as a run starts, after the state was edited between
+    /// runs, and after each breakage) shows energy created from nothing, `E_kin + E_pot - E_0 +
+    /// dissipated - wall work` (the work of the turning drum and the moving walls, M-39), above
+    /// [`ENERGY_TOLERANCE`] of the run's energy scale: the largest kinetic energy seen, or the
+    /// energy passed through the balance (dissipation and wall work, so that a drum feeding a
+    /// charge for minutes keeps its tolerance in proportion), whichever is larger, and at least a
+    /// round-off floor. The message names the step, the particle with the largest kinetic
+    /// energy (and what it touches) and the likely causes. The elastic energy of the contacts
+    /// at the check is not counted (it can only hide energy, never create it). Costs two sums
+    /// over the particles.
+    pub fn check_energy(&mut self) -> Result<()> {
+        if !self.watch.active {
+            self.watch_baseline();
+            return Ok(());
+        }
+        let (ke, pe) = (self.kinetic_energy(), self.potential_energy());
+        let w = &mut self.watch;
+        w.ke_max = w.ke_max.max(ke);
+        let created = ke + pe + w.ledger - w.base;
+        let scale = w.ke_max.max(w.throughput);
+        let floor = 1e-9 * (w.base.abs() + pe.abs() + ke);
+        if !(created > ENERGY_TOLERANCE * scale && created > floor) {
+            return Ok(());
+        }
+        let (base, ledger) = (w.base, w.ledger);
+        let ke_of = |i: usize| {
+            0.5 * self.mass[i] * self.vel[i].length_squared() + 0.5 * self.inertia[i] * self.omega[i].length_squared()
+        };
+        let i = (0..self.len()).max_by(|&a, &b| ke_of(a).total_cmp(&ke_of(b))).unwrap_or(0);
+        let partner = self
+            .pairs
+            .iter()
+            .zip(&self.pair_contacts)
+            .find(|((a, b), c)| c.active && (*a as usize == i || *b as usize == i))
+            .map(|(&(a, b), _)| if a as usize == i { b } else { a });
+        let touching = match partner {
+            Some(j) => format!(", in contact with particle {}", self.id(j as usize)),
+            None if self.wall_slots.get(i).is_some_and(|s| occupied_slots(s) != 0) => ", in contact with a wall".into(),
+            None => String::new(),
+        };
+        let ratio = self
+            .critical_time_step()
+            .map_or(String::new(), |c| format!(", {:.3} of the critical time step", self.dt / c.time_s));
+        Err(DemError::Unstable {
+            time_s: self.time,
+            particle: self.id(i) as usize,
+            message: format!(
+                "energy created from nothing at step {}: kinetic + potential energy {:.6e} J plus {:.6e} J dissipated \
+                 less wall work exceeds the {:.6e} J at the baseline by {:.6e} J, {:.3} times the run's energy scale \
+                 {:.6e} J (tolerance {ENERGY_TOLERANCE}); particle {} has the largest kinetic energy ({:.6e} J){touching}. \
+                 Likely causes: the time step ({} s{ratio}) is too long for the contact stiffness, or particles \
+                 started overlapping; reduce the time step or check the initial positions",
+                self.steps,
+                ke + pe,
+                ledger,
+                base,
+                created,
+                created / scale.max(f64::MIN_POSITIVE),
+                scale,
+                self.id(i),
+                ke_of(i),
+                self.dt
+            ),
+        })
     }
 
     /// Checks for non-finite state (excessive overlap is checked at every step).
@@ -2387,6 +2885,8 @@ fn wall_block(
                     angles.push(angle_from_bottom([p.x, p.y, p.z], ds.omega.signum()));
                     n_angles += 1;
                 }
+            } else {
+                o.other_wall_work += f.force_i.dot(wc.wall_velocity) * dt;
             }
         }
         // Slots whose wall is no longer touched: their contacts end (logged) and they are freed.
@@ -2407,6 +2907,7 @@ fn wall_block(
             totals.drum_torque += o.drum_torque;
             totals.drum_torque_rolling += o.drum_torque_rolling;
             totals.wall_work += o.wall_work;
+            totals.other_wall_work += o.other_wall_work;
             wall_hits.push(o);
         }
     }

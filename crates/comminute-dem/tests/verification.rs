@@ -414,6 +414,8 @@ fn excessive_overlap_stops_the_run_with_the_particle_and_advice() {
     assert!(e.contains("overlaps 20.0 %") && e.contains("reduce the time step") && e.contains("t = 0 s"), "{e}");
     // A ball fired at a plane at 30 m/s with a step 40 times too long sinks in.
     let mut w = zero_g(World::new(4e-4, p, p));
+    // (A step this long is refused before the run by default: let it run to reach the check.)
+    w.max_time_step_fraction = f64::INFINITY;
     w.planes.push(Plane::new(DVec3::ZERO, DVec3::Z).unwrap());
     w.add_sphere(DVec3::new(0.0, 0.0, R + 1e-4), DVec3::new(0.0, 0.0, -30.0), R, RHO, 0);
     let e = w.run(10).unwrap_err().to_string();

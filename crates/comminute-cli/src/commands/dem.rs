@@ -69,6 +69,10 @@ pub struct OutputArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run a mill of more than 100,000 balls (refused otherwise, with the estimate, before
+    /// anything is allocated).
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 /// Liner profile.
@@ -416,6 +420,7 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         measure_revolutions: a.measure_revs,
         cutoff_j: a.cutoff_j,
         threads: mill_threads(a.threads),
+        allow_large: a.output.allow_large,
         ..MillSpec::default()
     };
     for (name, v) in [("--diameter-m", a.diameter_m), ("--length-m", a.length_m), ("--measure-revs", a.measure_revs)] {
@@ -654,6 +659,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
         DemConfig::Mill(m) => {
             let mut spec = crate::commands::simulate::mill_spec(&m);
             spec.threads = mill_threads(a.threads);
+            spec.allow_large = a.output.allow_large;
             let mut mill_json = serde_json::to_value(&m)?;
             if m.ball_sizes_mm.is_some()
                 && let Some(t) = mill_json.as_object_mut()
@@ -673,6 +679,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
         DemConfig::OreMill(m, ore) => {
             let mut spec = crate::commands::simulate::mill_spec(&m);
             spec.threads = mill_threads(a.threads);
+            spec.allow_large = a.output.allow_large;
             if let Some(p) = &m.drum_stl {
                 // Resolved against the config file's folder by the parser.
                 spec.drum_mesh = Some(read_drum_stl(p, m.stl_scale_m_per_unit)?);

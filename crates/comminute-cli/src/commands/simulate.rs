@@ -44,6 +44,10 @@ pub struct SimulateArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run a DEM mill of more than 100,000 balls (refused otherwise, with the estimate, before
+    /// anything is allocated).
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 /// What the DEM run gives the mechanistic model (cached by `sweep`).
@@ -153,9 +157,10 @@ pub fn mill_spec(m: &MillToml) -> MillSpec {
 }
 
 /// Runs the DEM of `m` on `threads` threads (the results do not depend on it), with a progress
-/// bar unless `quiet`.
-pub fn dem_record(m: &MillToml, quiet: bool, threads: usize) -> Result<DemRecord> {
-    let spec = MillSpec { threads: threads.max(1), ..mill_spec(m) };
+/// bar unless `quiet`; a mill of more than [`comminute_dem::world::MAX_PARTICLES`] balls only with
+/// `allow_large`.
+pub fn dem_record(m: &MillToml, quiet: bool, threads: usize, allow_large: bool) -> Result<DemRecord> {
+    let spec = MillSpec { threads: threads.max(1), allow_large, ..mill_spec(m) };
     let bar = progress_bar("DEM ", quiet);
     let mut progress = |f: f64| progress_update(&bar, f);
     let r = run_mill(&spec, &mut progress).context("DEM of the mill")?;
@@ -502,7 +507,7 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
         EnvironmentSource::Dem => {
             // One mill: all cores (a sweep runs its mills one per core instead).
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-            Some(dem_record(&cfg.mill, a.quiet || global.json, threads)?)
+            Some(dem_record(&cfg.mill, a.quiet || global.json, threads, a.allow_large)?)
         }
         EnvironmentSource::Tables { .. } => None,
     };

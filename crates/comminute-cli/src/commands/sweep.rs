@@ -33,6 +33,10 @@ pub struct SweepArgs {
     /// Folder of cached DEM spectra (default `OUT/dem-cache`).
     #[arg(long)]
     pub cache: Option<PathBuf>,
+    /// Run DEM mills of more than 100,000 balls (refused otherwise, with the estimate, before
+    /// anything is allocated).
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 /// 64-bit FNV-1a of a string: a stable file name for a cached spectrum.
@@ -47,7 +51,7 @@ fn fnv1a(s: &str) -> u64 {
 
 /// The DEM record of a mill: from the cache when the same mill was run before, else a new run
 /// (written to the cache atomically).
-pub fn cached_dem(mill: &MillToml, cache: &Path) -> Result<(DemRecord, bool)> {
+pub fn cached_dem(mill: &MillToml, cache: &Path, allow_large: bool) -> Result<(DemRecord, bool)> {
     let key = mill.cache_key();
     let file = cache.join(format!("dem-{:016x}.json", fnv1a(&key)));
     if file.is_file() {
@@ -59,7 +63,7 @@ pub fn cached_dem(mill: &MillToml, cache: &Path) -> Result<(DemRecord, bool)> {
         }
     }
     // One thread: the mills of a sweep run side by side, one per core.
-    let rec = dem_record(mill, true, 1)?;
+    let rec = dem_record(mill, true, 1, allow_large)?;
     write_file(&file, &serde_json::to_string(&rec)?)?;
     Ok((rec, false))
 }
@@ -152,7 +156,8 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
             rayon::current_num_threads()
         );
     }
-    let dems: Vec<(DemRecord, bool)> = mills.par_iter().map(|m| cached_dem(m, &cache)).collect::<Result<_>>()?;
+    let dems: Vec<(DemRecord, bool)> =
+        mills.par_iter().map(|m| cached_dem(m, &cache, a.allow_large)).collect::<Result<_>>()?;
     let mill_index = |m: &MillToml| mills.iter().position(|x| x == m).expect("every mill was run");
     let dem_of = |m: &MillToml| &dems[mill_index(m)].0;
     // Median collision energy of each mill's events above the cut-off (once per mill, not per

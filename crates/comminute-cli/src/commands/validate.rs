@@ -364,7 +364,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
     let dems: Vec<(MillToml, DemRecord, bool)> = mills
         .par_iter()
         .map(|m| {
-            let (rec, cached) = super::sweep::cached_dem(m, &cache)?;
+            let (rec, cached) = super::sweep::cached_dem(m, &cache, false)?;
             let mut d = done.lock().expect("progress lock");
             *d += dem_cost(m);
             progress_update(&bar, *d / total_cost);
