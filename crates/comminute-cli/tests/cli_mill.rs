@@ -506,3 +506,20 @@ fn dem_run_ore_mill_resumes_from_its_checkpoint() {
     let e = fails(&["dem", "run", &p(&half_cfg), "--quiet", "--resume", &p(&cp)]);
     assert!(e.contains("differs"), "{e}");
 }
+
+/// A mill of millions of balls is refused at once with the estimate and the flag that runs it,
+/// a zero time step names `--dt-s`, and a time step far too long says which contact limits it.
+#[test]
+fn huge_mills_and_bad_time_steps_are_refused_before_running() {
+    let t = std::time::Instant::now();
+    let err = fails(&["dem", "mill", "--ball-mm", "1", "--quiet"]);
+    assert!(
+        err.contains("about 7290000 particles") && err.contains("21.9 GB") && err.contains("--allow-large"),
+        "{err}"
+    );
+    assert!(t.elapsed().as_secs_f64() < 10.0);
+    let err = fails(&["dem", "mill", "--dt-s", "0", "--quiet"]);
+    assert!(err.contains("dt_s (--dt-s) = 0 s") && err.contains("positive"), "{err}");
+    let err = fails(&["dem", "mill", "--dt-s", "1e-3", "--quiet"]);
+    assert!(err.contains("times the critical time step") && err.contains("set dt_s (--dt-s) below"), "{err}");
+}
