@@ -4,11 +4,11 @@
 //!
 //! # Mesh, units and frames
 //!
-//! A [`TriMesh`] is parsed from the bytes of an ASCII or binary STL file by `stl_io` (reading the
-//! file is the caller's business) and multiplied by a scale factor: `1.0` for an STL in metres
+//! A [`TriMesh`] is parsed from the bytes of an ASCII or binary STL file by [`parse_stl`] (reading
+//! the file is the caller's business; it is read fully or refused) and multiplied by a scale factor: `1.0` for an STL in metres
 //! (the LIGGGHTS reference drums in `shared/benchmarks/liggghts/meshes` are in metres: their
 //! `in.common` reads them with `fix mesh/surface` without a `scale`), `1e-3` for one in mm.
-//! Vertices are identified by their exact coordinates (as `stl_io` indexes them), triangles of
+//! Vertices are identified by their exact coordinates (numbered as `stl_io` indexes them), triangles of
 //! zero area are dropped. Triangles are two-sided: a sphere is pushed away from the side its
 //! centre is on, whatever the winding (as in LIGGGHTS).
 //!
@@ -338,30 +338,34 @@ fn mesh_error(message: String) -> DemError {
 }
 
 impl TriMesh {
-    /// Parses an ASCII or binary STL (`stl_io`) and multiplies the coordinates by `scale`
-    /// (1 for metres, 1e-3 for mm).
+    /// Parses an ASCII or binary STL ([`parse_stl`]: read fully, or refused) and multiplies the
+    /// coordinates by `scale` (1 for metres, 1e-3 for mm).
     pub fn from_stl<R: Read + Seek>(reader: &mut R, scale: f64) -> Result<Self> {
-        if !(scale.is_finite() && scale > 0.0) {
-            return Err(mesh_error(format!("the STL scale must be positive, got {scale}")));
-        }
-        let stl = stl_io::read_stl(reader).map_err(|e| mesh_error(format!("reading the STL: {e}")))?;
-        let vertices =
-            stl.vertices.iter().map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) * scale).collect::<Vec<_>>();
-        let n = vertices.len();
-        let mut triangles = Vec::with_capacity(stl.faces.len());
-        for f in &stl.faces {
-            let t = f.vertices;
-            if t.iter().any(|&i| i >= n) {
-                return Err(mesh_error("an STL face refers to a missing vertex".to_string()));
-            }
-            triangles.push([t[0] as u32, t[1] as u32, t[2] as u32]);
-        }
-        Self::new(vertices, triangles)
+        let mut bytes = Vec::new();
+        reader.read_to_end(&mut bytes).map_err(|e| mesh_error(format!("reading the STL: {e}")))?;
+        Self::from_stl_bytes(&bytes, scale)
     }
 
     /// [`TriMesh::from_stl`] from the bytes of an STL file.
     pub fn from_stl_bytes(bytes: &[u8], scale: f64) -> Result<Self> {
-        Self::from_stl(&mut std::io::Cursor::new(bytes), scale)
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(mesh_error(format!("the STL scale must be positive, got {scale}")));
+        }
+        let faces = parse_stl(bytes)?;
+        // Vertices by their exact f32 coordinates, numbered in the order they first appear (as
+        // `stl_io` indexes them).
+        let mut index = std::collections::HashMap::new();
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::with_capacity(faces.len());
+        for f in &faces {
+            triangles.push(f.map(|v| {
+                *index.entry(v.map(f32::to_bits)).or_insert_with(|| {
+                    vertices.push(DVec3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2])) * scale);
+                    (vertices.len() - 1) as u32
+                })
+            }));
+        }
+        Self::new(vertices, triangles)
     }
 
     /// A mesh from vertices (m) and triangles (vertex indices), with the default curvature angle
@@ -1157,6 +1161,177 @@ pub(crate) fn is_rotating_mesh_id(meshes: &[MeshWall], wall_id: u32, has_drum: b
         base = end;
     }
     false
+}
+
+/// The size of a binary STL of `faces` triangles: an 80-byte header, the count (4 bytes), and
+/// 50 bytes a triangle (normal, three vertices, attribute count).
+fn binary_stl_size(faces: u64) -> u64 {
+    84 + 50 * faces
+}
+
+/// The triangles (three vertices each, in the file's single precision) of an STL file, read
+/// completely: a file whose size is that of a binary STL of the face count in its header
+/// (`84 + 50 count` bytes) is binary, whatever its header says (many exporters start the header
+/// with `solid`); any other file is read as ASCII (`solid [name]`, then `facet normal nx ny nz /
+/// outer loop / vertex x y z` three times `/ endloop / endfacet`, ..., `endsolid [name]`; several
+/// solids may follow each other). Refused, with the face or the line: a binary STL whose size
+/// disagrees with its face count (truncated, or with trailing bytes), an ASCII STL with anything
+/// but whitespace after its last `endsolid`, or cut short, a non-finite vertex, no face at all.
+/// The facet normals are not used (the mesh takes its normals from the winding).
+pub fn parse_stl(bytes: &[u8]) -> Result<Vec<[[f32; 3]; 3]>> {
+    let size = bytes.len() as u64;
+    let count = (bytes.len() >= 84).then(|| u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]));
+    let text_start = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(bytes);
+    let first = text_start.iter().position(|b| !b.is_ascii_whitespace()).map(|k| &text_start[k..]);
+    let looks_ascii =
+        first.is_some_and(|t| t.starts_with(b"solid") && t.get(5).is_none_or(|b| b.is_ascii_whitespace()));
+    if let Some(n) = count
+        && binary_stl_size(u64::from(n)) == size
+    {
+        match parse_binary_stl(bytes, n as usize) {
+            // (An ASCII file whose size happens to fit its bytes 80..84 is read as ASCII.)
+            Err(_) if looks_ascii && parse_ascii_stl(text_start).is_ok() => {}
+            r => return r,
+        }
+    }
+    match (looks_ascii, count) {
+        (true, _) => parse_ascii_stl(text_start).map_err(|e| match count {
+            // A binary file whose header starts with `solid`, cut short or grown.
+            Some(n) if std::str::from_utf8(text_start).is_err() => mesh_error(format!(
+                "not an ASCII STL ({e}), and not a binary STL either: its header gives {n} faces, which take {} \
+                 bytes, but the file has {size} (truncated, or trailing bytes)",
+                binary_stl_size(u64::from(n))
+            )),
+            _ => e,
+        }),
+        (false, Some(n)) => Err(mesh_error(format!(
+            "binary STL: its header gives {n} faces, which take {} bytes, but the file has {size} bytes ({}); the file \
+             is truncated or has trailing bytes (an ASCII STL starts with `solid`)",
+            binary_stl_size(u64::from(n)),
+            if size < binary_stl_size(u64::from(n)) {
+                format!("{} complete faces", (size - 84) / 50)
+            } else {
+                format!("{} bytes beyond the last face", size - binary_stl_size(u64::from(n)))
+            }
+        ))),
+        (false, None) => Err(mesh_error(format!(
+            "not an STL: {size} bytes, shorter than the 84 bytes of a binary STL's header, and no ASCII `solid`"
+        ))),
+    }
+}
+
+/// The `n` faces of a binary STL of exactly the right size.
+fn parse_binary_stl(bytes: &[u8], n: usize) -> Result<Vec<[[f32; 3]; 3]>> {
+    if n == 0 {
+        return Err(mesh_error("binary STL: the file has no face (its header gives 0)".to_string()));
+    }
+    let mut faces = Vec::with_capacity(n);
+    for (k, rec) in bytes[84..].chunks_exact(50).enumerate() {
+        let f = |o: usize| f32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]);
+        let face = [0, 1, 2].map(|v| [0, 1, 2].map(|c| f(12 + 12 * v + 4 * c)));
+        if let Some(v) = face.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+            return Err(mesh_error(format!(
+                "binary STL: face {} (of {n}) has a non-finite vertex {}: {:?}",
+                k + 1,
+                v + 1,
+                face[v]
+            )));
+        }
+        faces.push(face);
+    }
+    Ok(faces)
+}
+
+/// The faces of an ASCII STL (see [`parse_stl`]); errors name the line.
+fn parse_ascii_stl(bytes: &[u8]) -> Result<Vec<[[f32; 3]; 3]>> {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count();
+        mesh_error(format!("ASCII STL, line {line}: a byte that is not text (UTF-8)"))
+    })?;
+    // The tokens of each non-blank line, with its number.
+    let lines: Vec<(usize, Vec<&str>)> = text
+        .lines()
+        .enumerate()
+        .map(|(k, l)| (k + 1, l.split_whitespace().collect::<Vec<_>>()))
+        .filter(|(_, t)| !t.is_empty())
+        .collect();
+    let bad = |line: usize, m: String| mesh_error(format!("ASCII STL, line {line}: {m}"));
+    let mut at = 0;
+    let mut next = |expect: &str| -> Result<(usize, &[&str])> {
+        let l = lines.get(at).ok_or_else(|| {
+            let last = lines.last().map_or(0, |l| l.0);
+            mesh_error(format!("ASCII STL: the file ends after line {last}, where {expect} was expected (cut short?)"))
+        })?;
+        at += 1;
+        Ok((l.0, &l.1))
+    };
+    let number = |line: usize, tok: &str| -> Result<f32> {
+        tok.parse::<f32>().map_err(|_| bad(line, format!("'{tok}' is not a number")))
+    };
+    let (k, t) = next("`solid`")?;
+    if t[0] != "solid" {
+        return Err(bad(k, format!("expected `solid [name]`, found '{}'", t[0])));
+    }
+    let mut faces = Vec::new();
+    let mut ended = false;
+    loop {
+        let expect = if ended { "`solid`" } else { "`facet normal` or `endsolid`" };
+        let (k, t) = match next(expect) {
+            Ok(l) => l,
+            Err(_) if ended => break,
+            Err(e) => return Err(e),
+        };
+        match t[0] {
+            "solid" if ended => {
+                ended = false;
+                continue;
+            }
+            _ if ended => {
+                return Err(bad(k, format!("'{}' after `endsolid`: trailing text", t.join(" "))));
+            }
+            "endsolid" => {
+                ended = true;
+                continue;
+            }
+            "facet" if t.len() == 5 && t[1] == "normal" => {
+                for tok in &t[2..] {
+                    number(k, tok)?;
+                }
+            }
+            _ => {
+                return Err(bad(k, format!("expected `facet normal nx ny nz` or `endsolid`, found '{}'", t.join(" "))));
+            }
+        }
+        let face_no = faces.len() + 1;
+        let (k, t) = next("`outer loop`")?;
+        if t != ["outer", "loop"] {
+            return Err(bad(k, format!("face {face_no}: expected `outer loop`, found '{}'", t.join(" "))));
+        }
+        let mut face = [[0.0f32; 3]; 3];
+        for v in &mut face {
+            let (k, t) = next("`vertex x y z`")?;
+            if t.len() != 4 || t[0] != "vertex" {
+                return Err(bad(k, format!("face {face_no}: expected `vertex x y z`, found '{}'", t.join(" "))));
+            }
+            for (c, tok) in v.iter_mut().zip(&t[1..]) {
+                *c = number(k, tok)?;
+                if !c.is_finite() {
+                    return Err(bad(k, format!("face {face_no}: the vertex coordinate '{tok}' is not finite")));
+                }
+            }
+        }
+        for expect in ["endloop", "endfacet"] {
+            let (k, t) = next(&format!("`{expect}`"))?;
+            if t != [expect] {
+                return Err(bad(k, format!("face {face_no}: expected `{expect}`, found '{}'", t.join(" "))));
+            }
+        }
+        faces.push(face);
+    }
+    if faces.is_empty() {
+        return Err(mesh_error("ASCII STL: the file has no face".to_string()));
+    }
+    Ok(faces)
 }
 
 #[cfg(test)]

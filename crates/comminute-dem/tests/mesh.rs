@@ -135,6 +135,74 @@ fn ascii_and_binary_stl_of_a_box_parse_to_the_same_mesh() {
 }
 
 #[test]
+fn a_binary_stl_whose_face_count_disagrees_with_its_size_is_refused() {
+    let tris = box_triangles(DVec3::new(-0.05, 0.0, -0.02), DVec3::new(0.05, 0.1, 0.03));
+    let full = binary_stl(&tris);
+    assert_eq!(TriMesh::from_stl_bytes(&full, 1.0).unwrap().len(), 12);
+    // The header says 6 faces, the file holds 12: half a box loaded before.
+    let mut half = full.clone();
+    half[80..84].copy_from_slice(&6u32.to_le_bytes());
+    let e = TriMesh::from_stl_bytes(&half, 1.0).unwrap_err().to_string();
+    assert!(e.contains("6 faces") && e.contains("384 bytes") && e.contains("684"), "{e}");
+    assert!(e.contains("300 bytes beyond the last face"), "{e}");
+    // Truncated in the middle of face 8.
+    let cut = &full[..84 + 50 * 7 + 20];
+    let e = TriMesh::from_stl_bytes(cut, 1.0).unwrap_err().to_string();
+    assert!(e.contains("12 faces") && e.contains("7 complete faces"), "{e}");
+    // No face, and a non-finite vertex (face 3, vertex 2).
+    assert!(TriMesh::from_stl_bytes(&vec![0u8; 84], 1.0).unwrap_err().to_string().contains("no face"));
+    let mut nan = full.clone();
+    nan[84 + 2 * 50 + 24..84 + 2 * 50 + 28].copy_from_slice(&f32::NAN.to_le_bytes());
+    let e = TriMesh::from_stl_bytes(&nan, 1.0).unwrap_err().to_string();
+    assert!(e.contains("face 3") && e.contains("vertex 2"), "{e}");
+}
+
+#[test]
+fn an_ascii_stl_with_a_bare_solid_and_a_binary_stl_whose_header_says_solid_both_load() {
+    let tris = box_triangles(DVec3::new(-0.05, 0.0, -0.02), DVec3::new(0.05, 0.1, 0.03));
+    let reference = TriMesh::from_stl_bytes(&binary_stl(&tris), 1.0).unwrap();
+    // `solid` with no name, and `endsolid` alone.
+    let ascii = ascii_stl(&tris).replace("solid test", "solid");
+    assert!(ascii.starts_with("solid\n") && ascii.ends_with("endsolid\n"));
+    let m = TriMesh::from_stl_bytes(ascii.as_bytes(), 1.0).unwrap();
+    assert_eq!((m.vertices(), m.triangles()), (reference.vertices(), reference.triangles()));
+    // A binary file whose 80-byte header starts with `solid` (as many exporters write it).
+    let mut binary = binary_stl(&tris);
+    binary[..22].copy_from_slice(b"solid exported by CAD ");
+    let m = TriMesh::from_stl_bytes(&binary, 1.0).unwrap();
+    assert_eq!((m.vertices(), m.triangles()), (reference.vertices(), reference.triangles()));
+    // ... and the same cut short is refused, naming both readings.
+    let e = TriMesh::from_stl_bytes(&binary[..binary.len() - 50], 1.0).unwrap_err().to_string();
+    assert!(e.contains("not a binary STL either") && e.contains("12 faces"), "{e}");
+}
+
+#[test]
+fn an_ascii_stl_is_read_to_its_end_or_refused_with_the_line() {
+    let tris = box_triangles(DVec3::new(-0.05, 0.0, -0.02), DVec3::new(0.05, 0.1, 0.03));
+    let ascii = ascii_stl(&tris);
+    let lines = ascii.lines().count();
+    // Trailing text after `endsolid`.
+    let e = TriMesh::from_stl_bytes(format!("{ascii}garbage here\n").as_bytes(), 1.0).unwrap_err().to_string();
+    assert!(e.contains(&format!("line {}", lines + 1)) && e.contains("trailing"), "{e}");
+    // Cut short inside face 5 (no `endsolid`).
+    let cut: String = ascii.lines().take(1 + 4 * 7 + 3).map(|l| format!("{l}\n")).collect();
+    let e = TriMesh::from_stl_bytes(cut.as_bytes(), 1.0).unwrap_err().to_string();
+    assert!(e.contains("cut short") && e.contains(&format!("line {}", 1 + 4 * 7 + 3)), "{e}");
+    // A non-finite vertex on line 4 (face 1), a word where a number belongs.
+    let mut l: Vec<String> = ascii.lines().map(str::to_string).collect();
+    l[3] = "      vertex inf 0 0".into();
+    let e = TriMesh::from_stl_bytes(l.join("\n").as_bytes(), 1.0).unwrap_err().to_string();
+    assert!(e.contains("line 4") && e.contains("face 1") && e.contains("not finite"), "{e}");
+    l[3] = "      vertex 0 zero 0".into();
+    let e = TriMesh::from_stl_bytes(l.join("\n").as_bytes(), 1.0).unwrap_err().to_string();
+    assert!(e.contains("line 4") && e.contains("'zero' is not a number"), "{e}");
+    // No face; two solids one after the other are one mesh.
+    assert!(TriMesh::from_stl_bytes(b"solid a\nendsolid a\n", 1.0).unwrap_err().to_string().contains("no face"));
+    let two = format!("{}{}", ascii_stl(&tris[..6]), ascii_stl(&tris[6..]));
+    assert_eq!(TriMesh::from_stl_bytes(two.as_bytes(), 1.0).unwrap().len(), 12);
+}
+
+#[test]
 fn the_reference_lab_mill_stl_parses_when_present() {
     let path =
         concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/benchmarks/liggghts/meshes/mill_D300_L300_8sq10.stl");
