@@ -555,6 +555,46 @@ fn dem_run_resumes_a_scene_exactly_from_its_checkpoint() {
     assert!(err.contains("not a checkpoint"), "{err}");
 }
 
+#[test]
+fn dem_run_refuses_an_edited_scene_checkpoint_and_one_of_another_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(examples().join("dem-drop-on-plane.toml")).unwrap();
+    let drop = dir.path().join("drop.toml");
+    std::fs::write(&drop, text.replace("duration_s = 0.5", "duration_s = 0.002")).unwrap();
+    let ck = dir.path().join("drop.json");
+    let (d, c) = (drop.to_str().unwrap(), ck.to_str().unwrap());
+    ok_json(&["dem", "run", d, "--checkpoint", c]);
+    ok_json(&["dem", "run", d, "--resume", c]);
+    let file: Value = serde_json::from_str(&std::fs::read_to_string(&ck).unwrap()).unwrap();
+    assert_eq!(file["format"], "comminute-checkpoint-2");
+    assert_eq!(file["kind"], "scene");
+    // An edited velocity under the old checksum.
+    let mut payload = file["payload"].clone();
+    payload["vel"][0][2] = serde_json::json!(3.0);
+    let edited = dir.path().join("edited.json");
+    let body = serde_json::to_string(&payload).unwrap();
+    let envelope = format!(
+        "{{\"format\":\"comminute-checkpoint-2\",\"kind\":\"scene\",\"checksum\":{},\"payload\":{body}}}",
+        file["checksum"]
+    );
+    std::fs::write(&edited, envelope).unwrap();
+    let err = fails(&["dem", "run", d, "--resume", edited.to_str().unwrap()]);
+    assert!(err.contains("edited.json") && err.contains("edited or damaged"), "{err}");
+    // A damaged one with a fresh checksum: its arrays are checked.
+    payload["vel"].as_array_mut().unwrap().push(serde_json::json!([0.0, 0.0, 0.0]));
+    let longer = dir.path().join("longer.json");
+    std::fs::write(
+        &longer,
+        comminute_dem::checkpoint::seal(comminute_dem::checkpoint::CheckpointKind::Scene, &payload).unwrap(),
+    )
+    .unwrap();
+    let err = fails(&["dem", "run", d, "--resume", longer.to_str().unwrap()]);
+    assert!(err.contains("longer.json") && err.contains("world.vel has 2 entries, world.pos 1"), "{err}");
+    // The two-ball scene does not continue the drop.
+    let err = fails(&["dem", "run", examples().join("dem-two-balls.toml").to_str().unwrap(), "--resume", c]);
+    assert!(err.contains("drop.json") && err.contains("another scene") && err.contains("number of particles"), "{err}");
+}
+
 /// Ore particles fired at 30 m/s onto a steel plate break in a scene: each breaking one took its
 /// compliance share of its kinetic energy (E = 60 / 210 GPa, nu = 0.25 / 0.3: 0.78), the mass
 /// is kept in particles and fines, and the run resumes from a checkpoint onto the same events.

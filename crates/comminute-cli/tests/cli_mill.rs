@@ -61,7 +61,7 @@ fn revolutions_for(summary: &Value, steps: u64) -> f64 {
 
 fn world(path: &PathBuf) -> Value {
     let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    v["world"].clone()
+    v["payload"]["world"].clone()
 }
 
 #[test]
@@ -141,7 +141,9 @@ fn dem_run_of_a_mill_config_checkpoints_and_resumes() {
     assert!(out2.join(format!("vtk/particles_{n0:05}.vtu")).exists());
     assert!(!out2.join("vtk/particles_00000.vtu").exists());
     // A checkpoint of a version that did not count them: numbered after the folder's files.
-    let mut old: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&ck).unwrap()).unwrap();
+    let file: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&ck).unwrap()).unwrap();
+    // (The bare payload, without the checksum's envelope, as that version wrote it.)
+    let mut old = file["payload"].clone();
     assert_eq!(old["snapshots"], n0);
     old.as_object_mut().unwrap().remove("snapshots");
     let old_ck = dir.path().join("old.json");

@@ -9,6 +9,10 @@ pub enum DemError {
     /// An input value was invalid.
     #[error(transparent)]
     Invalid(#[from] CoreError),
+    /// A checkpoint is damaged, edited, of another version, or inconsistent
+    /// ([`crate::checkpoint`]); the message names the field and the index.
+    #[error("{0}")]
+    Checkpoint(String),
     /// The simulation became unstable (non-finite state or excessive overlap).
     #[error("unstable at t = {time_s} s, particle {particle}: {message}")]
     Unstable {

@@ -42,6 +42,7 @@
 
 pub mod abrasion;
 pub mod breakage;
+pub mod checkpoint;
 pub mod contact;
 pub mod dwt;
 pub mod error;

@@ -815,6 +815,7 @@ pub fn run_mill_from(
     let (mut w, spin_up_step, warmup_end_step, windows, resumed_at_s, snapshots_before) = match start {
         None => (spec.build()?, phases.settle, phases.settle + phases.warmup, 0, None, Some(0)),
         Some(cp) => {
+            crate::checkpoint::validate_mill_checkpoint(&cp, &phases)?;
             spec.check_checkpoint(&cp)?;
             let mut w = cp.world;
             w.set_threads(spec.threads)?;

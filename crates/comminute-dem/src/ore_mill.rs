@@ -351,6 +351,7 @@ pub fn run_ore_mill_from(
             (w, n_balls, n_feed, ore_mass, vec![first], Vec::new())
         }
         Some(cp) => {
+            crate::checkpoint::validate_ore_mill_checkpoint(&cp)?;
             check_checkpoint(spec, &cp)?;
             let mut w = cp.world;
             w.set_threads(spec.mill.threads)?;

@@ -442,6 +442,7 @@ pub fn run_scene_observed(
     let resumed = start.is_some();
     let mut w = match start {
         Some(mut w) => {
+            crate::checkpoint::check_scene_checkpoint(spec, &w)?;
             w.set_threads(spec.threads)?;
             w
         }

@@ -2412,6 +2412,22 @@ fn wall_block(
     }
 }
 
+/// What the checkpoint checks ([`crate::checkpoint::validate_world`]) read of the private state.
+impl World {
+    /// The neighbour skin in use (0 before the first build) and the id of the next particle
+    /// added while the ids are in use (0: not known).
+    pub(crate) fn skin_and_next_id(&self) -> (f64, u32) {
+        (self.skin, self.next_id)
+    }
+}
+
+impl MaterialTable {
+    /// The number of materials and the pair (`n * n`) and wall (`n`) entries.
+    pub(crate) fn parts(&self) -> (usize, &[PairParams], &[PairParams]) {
+        (self.n, &self.pair, &self.wall)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -150,7 +150,7 @@ fn a_binary_stl_whose_face_count_disagrees_with_its_size_is_refused() {
     let e = TriMesh::from_stl_bytes(cut, 1.0).unwrap_err().to_string();
     assert!(e.contains("12 faces") && e.contains("7 complete faces"), "{e}");
     // No face, and a non-finite vertex (face 3, vertex 2).
-    assert!(TriMesh::from_stl_bytes(&vec![0u8; 84], 1.0).unwrap_err().to_string().contains("no face"));
+    assert!(TriMesh::from_stl_bytes(&[0u8; 84], 1.0).unwrap_err().to_string().contains("no face"));
     let mut nan = full.clone();
     nan[84 + 2 * 50 + 24..84 + 2 * 50 + 28].copy_from_slice(&f32::NAN.to_le_bytes());
     let e = TriMesh::from_stl_bytes(&nan, 1.0).unwrap_err().to_string();

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
+use comminute_dem::checkpoint;
 use comminute_dem::contact::RollingModel;
 use comminute_dem::events::CollisionKind;
 use comminute_dem::mesh::TriMesh;
@@ -478,16 +479,56 @@ fn existing_snapshots(dir: &Path) -> usize {
     })
 }
 
-/// Reads a checkpoint written by `--checkpoint` (JSON); `what` completes "FILE: not ..." when
-/// it is not one of this kind.
-pub(crate) fn read_checkpoint<T: serde::de::DeserializeOwned>(p: &Path, what: &str) -> Result<T> {
+/// Reads a checkpoint written by `--checkpoint` ([`checkpoint::open`]: the envelope's kind,
+/// format and checksum; a file of an earlier version, without checksum, with a warning) and
+/// checks its world ([`checkpoint::validate_world`]); the errors name the file. `what`
+/// completes "FILE: not ..." when it is not JSON of this kind.
+pub(crate) fn read_checkpoint<T: serde::de::DeserializeOwned>(
+    p: &Path,
+    kind: checkpoint::CheckpointKind,
+    what: &str,
+    world: impl Fn(&T) -> &comminute_dem::world::World,
+) -> Result<T> {
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not {what}", p.display()))
+    let opened =
+        checkpoint::open::<T>(kind, &text).map_err(|e| anyhow!("checkpoint {}: {e} (expected {what})", p.display()))?;
+    if !opened.verified {
+        eprintln!(
+            "warning: checkpoint {}: no checksum (a file of an earlier version): its content is checked, but an edit \
+             cannot be detected; the checkpoint written by this run has one",
+            p.display()
+        );
+    }
+    checkpoint::validate_world(world(&opened.value)).map_err(|e| anyhow!("checkpoint {}: {e}", p.display()))?;
+    Ok(opened.value)
+}
+
+/// A library error of a run continued from the checkpoint `resume`: one about the checkpoint
+/// names the file.
+pub(crate) fn name_checkpoint(e: comminute_dem::DemError, resume: Option<&Path>) -> anyhow::Error {
+    match (resume, &e) {
+        (Some(p), comminute_dem::DemError::Checkpoint(_)) => anyhow!("checkpoint {}: {e}", p.display()),
+        _ => e.into(),
+    }
+}
+
+/// Writes the checkpoint `payload` of `kind` to `p` ([`checkpoint::seal`]: with its checksum).
+pub(crate) fn write_checkpoint<T: serde::Serialize>(
+    p: &Path,
+    kind: checkpoint::CheckpointKind,
+    payload: &T,
+) -> Result<()> {
+    write_file(p, &checkpoint::seal(kind, payload)?)
 }
 
 /// Reads a mill checkpoint written by `--checkpoint`.
 fn read_mill_checkpoint(p: &Path) -> Result<MillCheckpoint> {
-    read_checkpoint(p, "a mill checkpoint written by `dem mill --checkpoint` (or `dem run` of a [mill])")
+    read_checkpoint(
+        p,
+        checkpoint::CheckpointKind::Mill,
+        "a mill checkpoint written by `dem mill --checkpoint` (or `dem run` of a [mill])",
+        |cp: &MillCheckpoint| &cp.world,
+    )
 }
 
 /// Runs a mill and writes/prints its results (shared by `dem mill` and `dem run`); `mill_json`
@@ -523,16 +564,17 @@ pub fn execute_mill(
                 k += 1;
                 Ok(())
             };
-            run_mill_from(spec, start, &mut progress, Some((every, &mut snap)))?
+            run_mill_from(spec, start, &mut progress, Some((every, &mut snap)))
+                .map_err(|e| name_checkpoint(e, files.resume))?
         }
         (Some(_), None) => bail!("--vtk-every-s needs --out DIR"),
-        (None, _) => run_mill_from(spec, start, &mut progress, None)?,
+        (None, _) => run_mill_from(spec, start, &mut progress, None).map_err(|e| name_checkpoint(e, files.resume))?,
     };
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
     if let Some(p) = files.checkpoint {
-        write_file(p, &serde_json::to_string(&r.checkpoint)?)?;
+        write_checkpoint(p, checkpoint::CheckpointKind::Mill, &r.checkpoint)?;
     }
     let sum = summary(&r, mill_json);
     if let Some(out) = &o.out {
@@ -702,9 +744,11 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 scene.breakage = Some(b.resolve(&a.config, &scene, &user_materials(global)?)?);
             }
             let start = match &a.resume {
-                Some(p) => Some(read_checkpoint::<comminute_dem::world::World>(
+                Some(p) => Some(read_checkpoint(
                     p,
-                    "a checkpoint written by `dem run --checkpoint`",
+                    checkpoint::CheckpointKind::Scene,
+                    "a scene checkpoint written by `dem run --checkpoint`",
+                    |w: &comminute_dem::world::World| w,
                 )?),
                 None => None,
             };
@@ -724,16 +768,18 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                         k += 1;
                         Ok(())
                     };
-                    comminute_dem::scene::run_scene_observed(&scene, start, &mut progress, Some((every, &mut snap)))?
+                    comminute_dem::scene::run_scene_observed(&scene, start, &mut progress, Some((every, &mut snap)))
+                        .map_err(|e| name_checkpoint(e, a.resume.as_deref()))?
                 }
                 (Some(_), None) => bail!("--vtk-every-s needs --out DIR"),
-                (None, _) => comminute_dem::scene::run_scene_from(&scene, start, &mut progress)?,
+                (None, _) => comminute_dem::scene::run_scene_from(&scene, start, &mut progress)
+                    .map_err(|e| name_checkpoint(e, a.resume.as_deref()))?,
             };
             if let Some(b) = &bar {
                 b.finish_and_clear();
             }
             if let Some(p) = &a.checkpoint {
-                write_file(p, &serde_json::to_string(&r.world)?)?;
+                write_checkpoint(p, checkpoint::CheckpointKind::Scene, &r.world)?;
             }
             let s = &r.spectrum;
             let v3 = |v: &glam::DVec3| [v.x, v.y, v.z];

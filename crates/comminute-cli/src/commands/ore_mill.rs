@@ -171,7 +171,12 @@ fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> comminute_
 
 /// Reads an ore-mill checkpoint written by `--checkpoint`.
 fn read_checkpoint(p: &Path) -> Result<OreMillCheckpoint> {
-    crate::commands::dem::read_checkpoint(p, "an ore-mill checkpoint written by `dem run --checkpoint`")
+    crate::commands::dem::read_checkpoint(
+        p,
+        comminute_dem::checkpoint::CheckpointKind::OreMill,
+        "an ore-mill checkpoint written by `dem run --checkpoint`",
+        |cp: &OreMillCheckpoint| &cp.world,
+    )
 }
 
 /// Runs the grind (or continues it from `files.resume` for the grinding time of `spec`),
@@ -215,7 +220,8 @@ pub fn execute_ore_mill(
         k += 1;
         Ok(())
     };
-    let r = run_ore_mill_from(spec, start, &mut |f| progress_update(&bar, f), &mut observe)?;
+    let r = run_ore_mill_from(spec, start, &mut |f| progress_update(&bar, f), &mut observe)
+        .map_err(|e| crate::commands::dem::name_checkpoint(e, files.resume))?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -277,7 +283,7 @@ pub fn execute_ore_mill(
         write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
     }
     if let Some(p) = files.checkpoint {
-        write_file(p, &serde_json::to_string(&r.checkpoint())?)?;
+        crate::commands::dem::write_checkpoint(p, comminute_dem::checkpoint::CheckpointKind::OreMill, &r.checkpoint())?;
     }
     Ok(sum)
 }
