@@ -418,14 +418,18 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
                 DemConfig::OreMill(m, ore) => {
                     let spec = mill_spec_of(&m)?;
                     let ore = comminute_io::ore_config::ore_mill_spec(file, &ore, spec, &user)?;
-                    dem_steps(ore.build()?.0)?
+                    let w = ore.build()?.0;
+                    comminute_dem::world::step_count("grind_s", ore.grind_s, w.dt)?;
+                    dem_steps(w)?
                 }
                 DemConfig::Scene(mut scene, breakage) => {
                     if let Some(b) = &breakage {
                         scene.breakage = Some(b.resolve(file, &scene, &user)?);
                     }
                     scene.threads = 1;
-                    dem_steps(scene.build()?)?
+                    let w = scene.build()?;
+                    comminute_dem::world::step_count("duration_s", scene.duration_s, w.dt)?;
+                    dem_steps(w)?
                 }
             }
         }
@@ -470,8 +474,11 @@ fn mill_spec_of(m: &comminute_io::simulate_config::MillToml) -> anyhow::Result<c
     Ok(spec)
 }
 
+/// The world of a mill, its phases checked as a run checks them.
 fn mill_world(m: &comminute_io::simulate_config::MillToml) -> anyhow::Result<comminute_dem::world::World> {
-    Ok(mill_spec_of(m)?.build()?)
+    let spec = mill_spec_of(m)?;
+    spec.checked_phases()?;
+    Ok(spec.build()?)
 }
 
 fn dem_steps(mut w: comminute_dem::world::World) -> anyhow::Result<()> {
@@ -592,6 +599,7 @@ fn fuzz_every_shipped_example() {
         slowest.0.as_secs_f64(),
         slowest.1
     );
+    eprintln!("fuzz: {} of the errors do not name the file (the first 20 below)", no_file.len());
     for m in no_file.iter().take(20) {
         eprintln!("fuzz: error without the file's name: {m}");
     }

@@ -112,7 +112,30 @@ pub struct Global {
 /// tests): the text to print, or the error.
 fn dispatch(cli: Cli) -> anyhow::Result<String> {
     let global = Global { materials: cli.materials, json: cli.json };
-    match cli.command {
+    // The configuration file of the command, if it has one: an error raised by a library from
+    // what the file set (a lifter that does not fit, a time step too long) names the file like
+    // the reader's own errors do.
+    let config = match &cli.command {
+        Command::Simulate(a) => a.config.clone(),
+        Command::Sweep(a) => Some(a.config.clone()),
+        Command::Dem { command: commands::dem::DemCommand::Run(a) } => Some(a.config.clone()),
+        Command::Dwt { command: commands::dwt::DwtCommand::Simulate(a) } => a.config.clone(),
+        _ => None,
+    };
+    let r = run_command(&global, cli.command);
+    match config {
+        Some(p) => r.map_err(|e| {
+            let name = p.display().to_string();
+            if format!("{e:#}").contains(&name) { e } else { e.context(name) }
+        }),
+        None => r,
+    }
+}
+
+/// Runs one command.
+fn run_command(global: &Global, command: Command) -> anyhow::Result<String> {
+    let global = global.clone();
+    match command {
         Command::Simulate(a) => commands::simulate::run(&global, &a),
         Command::Sweep(a) => commands::sweep::run(&global, &a),
         Command::Run(a) => commands::run::run(&global, &a),

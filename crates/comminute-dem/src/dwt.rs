@@ -157,7 +157,7 @@ pub fn drop_weight_test(opts: &DropWeightOptions, size_m: f64, ecs_kwh_t: f64, s
     w.check_time_step_as(TimeStepKey::Fraction("dt_fraction", opts.dt_fraction))?;
     let e_f = w.ore_strength(p).map_or(f64::NAN, |s| s.fracture_energy_j_kg);
     // Contact time of the weight on the particle (Hertz, rough): a few of them bound the test.
-    let max_steps = ((0.02 * size_m / v0.max(1e-3)).max(2e-4) / dt).ceil() as u64 * 20;
+    let max_steps = crate::world::step_count("dt_fraction", (0.02 * size_m / v0.max(1e-3)).max(2e-4), dt)? * 20;
     let mut steps = 0;
     let mut touched = false;
     while steps < max_steps {

@@ -451,6 +451,23 @@ impl MillSpec {
         }
     }
 
+    /// [`MillSpec::phases`], refused when a phase is not finite or their sum is more than
+    /// [`crate::world::MAX_STEPS`] steps (naming the key).
+    pub fn checked_phases(&self) -> Result<MillPhases> {
+        let dt = self.time_step();
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+                "dt_s (--dt-s) = {dt} s: the time step must be a positive, finite number of seconds"
+            ))));
+        }
+        let rev_s = std::f64::consts::TAU / self.omega();
+        let settle = crate::world::step_count("settle_s", self.settle_s, dt)?;
+        let warmup = crate::world::step_count("warmup_revolutions", self.warmup_revolutions * rev_s, dt)?;
+        let measure = crate::world::step_count("measure_revolutions", self.measure_revolutions * rev_s, dt)?;
+        crate::world::step_count("the whole run", (settle + warmup + measure) as f64 * dt, dt)?;
+        Ok(self.phases())
+    }
+
     /// The analytic drum: the shell with end plates and the liner's bars (M-38). With a
     /// [`MillSpec::drum_mesh`], [`MillSpec::build`] uses the smooth drum of the same size
     /// without walls instead (see there).
@@ -832,7 +849,7 @@ pub fn run_mill_from(
     mut snapshot: Option<(f64, Snapshot<'_>)>,
 ) -> Result<MillResult> {
     let ball_sizes = spec.ball_counts()?;
-    let phases = spec.phases();
+    let phases = spec.checked_phases()?;
     let omega = spec.omega();
     let (mut w, spin_up_step, warmup_end_step, windows, resumed_at_s, snapshots_before) = match start {
         None => (spec.build()?, phases.settle, phases.settle + phases.warmup, 0, None, Some(0)),

@@ -114,7 +114,10 @@ pub fn build_pairs_periodic(
             if q <= 1.0 + 1e-12 { 1 } else { q.ceil() as i64 }
         };
         let k = reach_cells(cell);
-        let range = |c: usize, m: usize| ((c as i64 - k).max(0) as usize, ((c as i64 + k) as usize).min(m - 1));
+        // Saturating: a reach of more cells than the grid has (a huge particle) covers the grid.
+        let range = |c: usize, m: usize| {
+            ((c as i64).saturating_sub(k).max(0) as usize, ((c as i64).saturating_add(k) as usize).min(m - 1))
+        };
         let (z0, z1) = range(cz, nz);
         let (x0, x1) = range(cx, nx);
         rows.clear();

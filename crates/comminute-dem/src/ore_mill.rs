@@ -382,7 +382,7 @@ pub fn run_ore_mill_from(
     let dt = w.dt;
     // Whole steps covering the grind (a time that is a whole number of steps up to rounding
     // gives exactly that number); sample k at the step nearest to k intervals, the last at the end.
-    let total_steps = ((spec.grind_s / dt) * (1.0 - 1e-12)).ceil() as u64;
+    let total_steps = crate::world::step_count("grind_s", spec.grind_s, dt)?;
     // (A mark closer than half an interval to the end is dropped: the end is sampled anyway.)
     let every = spec.sample_every_s / dt;
     let mut marks: Vec<u64> = (1..)

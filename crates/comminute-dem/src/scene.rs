@@ -452,7 +452,7 @@ pub fn run_scene_observed(
     };
     // Whole steps covering the duration (a duration that is a whole number of steps up to
     // rounding gives exactly that number).
-    let steps = (spec.duration_s / w.dt * (1.0 - 1e-12)).ceil() as u64;
+    let steps = crate::world::step_count("duration_s", spec.duration_s, w.dt)?;
     let ke0 = w.kinetic_energy();
     let pe0 = w.potential_energy();
     let t0 = Instant::now();

@@ -712,6 +712,34 @@ fn default_max_time_step_fraction() -> f64 {
     DEFAULT_MAX_TIME_STEP_FRACTION
 }
 
+/// The most time steps one run may take: 10^9 (some hours of a small scene, days of a lab mill).
+/// A duration that needs more, e.g. `settle_s = 1e308` or a time step 10^-300 of the Rayleigh
+/// time, is refused by [`step_count`] before it starts instead of running without end.
+pub const MAX_STEPS: u64 = 1_000_000_000;
+
+/// The whole steps of `dt` that cover `duration_s` (`ceil`, a duration that is a whole number of
+/// steps up to rounding giving exactly that number); an error naming `key` when the duration is
+/// negative or not finite, or the count is above [`MAX_STEPS`].
+pub fn step_count(key: &str, duration_s: f64, dt: f64) -> Result<u64> {
+    // Short in a message also when huge (`{}` of 1e300 prints all its digits).
+    let short = |x: f64| if x != 0.0 && !(1e-3..1e6).contains(&x.abs()) { format!("{x:.3e}") } else { format!("{x}") };
+    if !(duration_s.is_finite() && duration_s >= 0.0) {
+        return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+            "{key}: the duration must be finite and not negative, got {} s",
+            short(duration_s)
+        ))));
+    }
+    let n = (duration_s / dt * (1.0 - 1e-12)).ceil();
+    if !(n.is_finite() && n <= MAX_STEPS as f64) {
+        return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+            "{key}: {} s at the time step of {dt:.3e} s is {n:.3e} steps, more than the limit of {MAX_STEPS}; \
+             shorten it or use a longer time step",
+            short(duration_s)
+        ))));
+    }
+    Ok(n as u64)
+}
+
 /// The most particles a mill, ore-mill or drop-weight run builds unless the user asks for a
 /// large run (`allow_large`, `--allow-large`): 100,000, about 0.3 GB ([`BYTES_PER_PARTICLE`]).
 /// The largest shipped runs stay far below it: the 1.8 m slice of `comminute validate ct13` has
@@ -1805,6 +1833,7 @@ impl World {
     pub fn run(&mut self, n: u64) -> Result<()> {
         self.sync_breakage()?;
         self.check_periodic()?;
+        self.check_bodies()?;
         if let Some(t) = &self.materials
             && let Some((k, &m)) = self.material.iter().enumerate().find(|(_, m)| **m as usize >= t.n)
         {
@@ -2265,6 +2294,23 @@ impl World {
                 self.dt
             ),
         })
+    }
+
+    /// Refuses a particle whose radius, mass or moment of inertia is not finite and positive
+    /// (e.g. a size of 1e308 m, whose mass overflows), before any step uses it.
+    fn check_bodies(&self) -> Result<()> {
+        let bad = |x: f64| !(x.is_finite() && x > 0.0);
+        for i in 0..self.len() {
+            let (r, m, j) = (self.radius[i], self.mass[i], self.inertia[i]);
+            if bad(r) || bad(m) || bad(j) {
+                return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
+                    "particle {}: radius {r} m, mass {m} kg, moment of inertia {j} kg m^2: each must be finite and \
+                     positive (check its size and density)",
+                    self.id(i)
+                ))));
+            }
+        }
+        Ok(())
     }
 
     /// Checks for non-finite state (excessive overlap is checked at every step).

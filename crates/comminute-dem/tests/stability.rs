@@ -175,3 +175,27 @@ fn a_neighbour_list_beyond_its_bound_is_refused() {
     assert!(e.contains(&format!("more than {MAX_PAIRS} pairs")), "{e}");
     assert!(pairs.capacity() <= 2 * MAX_PAIRS);
 }
+
+/// Durations that need more than `MAX_STEPS` steps, and bodies whose mass overflows, are refused
+/// before a step (they ran without end, or overflowed an integer in the neighbour search).
+#[test]
+fn endless_durations_and_overflowing_bodies_are_refused() {
+    use comminute_dem::world::{MAX_STEPS, step_count};
+    assert_eq!(step_count("duration_s", 1.0, 0.25).unwrap(), 4);
+    assert_eq!(step_count("duration_s", 0.0, 1e-6).unwrap(), 0);
+    let e = step_count("settle_s", 1e300, 1e-6).unwrap_err().to_string();
+    assert!(e.contains("settle_s: 1.000e300 s") && e.contains(&format!("limit of {MAX_STEPS}")), "{e}");
+    assert!(step_count("grind_s", f64::NAN, 1e-6).is_err());
+    assert!(step_count("grind_s", -1.0, 1e-6).is_err());
+    assert!(step_count("grind_s", 1.0, 1e-300).is_err());
+    // A mill that would settle for 1e300 s.
+    let spec = MillSpec { settle_s: 1e300, ..MillSpec::default() };
+    let e = spec.checked_phases().unwrap_err().to_string();
+    assert!(e.contains("settle_s"), "{e}");
+    assert!(MillSpec::default().checked_phases().is_ok());
+    // A ball of 1e300 m: its mass is infinite.
+    let mut w = two_balls(1e-6);
+    w.add_sphere(DVec3::new(0.0, 5.0, 0.0), DVec3::ZERO, 1e300, RHO, 0);
+    let e = w.run(1).unwrap_err().to_string();
+    assert!(e.contains("particle 2") && e.contains("finite and positive"), "{e}");
+}
