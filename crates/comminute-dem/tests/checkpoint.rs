@@ -30,11 +30,11 @@ fn small_mill() -> MillSpec {
     MillSpec { measure_revolutions: 49.75 / steps_per_rev, ..spec }
 }
 
-/// Two 10 mm balls side by side, resting on a plane, one rolling into the other.
+/// Two 10 mm balls side by side, resting on a plane (touching it), one rolling into the other.
 fn two_balls_on_a_plane() -> SceneSpec {
-    let mut spec = SceneSpec::single(0.01, DVec3::new(0.0, 0.0, 0.00999), DVec3::new(0.5, 0.0, 0.0));
+    let mut spec = SceneSpec::single(0.01, DVec3::new(0.0, 0.0, 0.01), DVec3::new(0.5, 0.0, 0.0));
     spec.particles.push(ParticleSpec {
-        position_m: DVec3::new(0.0205, 0.0, 0.00999),
+        position_m: DVec3::new(0.0205, 0.0, 0.01),
         velocity_m_s: DVec3::ZERO,
         omega_rad_s: DVec3::ZERO,
         radius_m: 0.01,

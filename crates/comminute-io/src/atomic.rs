@@ -13,6 +13,9 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), IoError> {
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| io_err(std::io::Error::other("not a file path")))?;
     let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    if crate::outdir::interrupted() {
+        return Err(io_err(std::io::Error::other("interrupted")));
+    }
     crate::outdir::register(&tmp);
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;

@@ -70,15 +70,32 @@ pub(crate) fn unregister(p: &Path) {
 /// Removes the staging folders of every output folder of this process still being written, and
 /// the temporary files of atomic writes under way (for an interrupt handler: after it, no
 /// partial output is left behind).
+///
+/// New atomic writes are refused from the first call on ([`interrupted`]), and the removal is
+/// tried again while a write that had begun still adds a file to a folder being removed.
 pub fn remove_all_staging() {
+    INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
     let paths = STAGING.lock().map(|v| v.clone()).unwrap_or_default();
-    for p in paths {
-        if p.is_dir() {
-            let _ = std::fs::remove_dir_all(&p);
-        } else {
-            let _ = std::fs::remove_file(&p);
+    for _ in 0..50 {
+        for p in &paths {
+            if p.is_dir() {
+                let _ = std::fs::remove_dir_all(p);
+            } else {
+                let _ = std::fs::remove_file(p);
+            }
         }
+        if paths.iter().all(|p| !p.exists()) {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
     }
+}
+
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether [`remove_all_staging`] has been called (the run is being interrupted): writers stop.
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst)
 }
 
 fn out_err(path: &Path, message: impl Into<String>) -> IoError {
