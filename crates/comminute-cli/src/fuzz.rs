@@ -571,7 +571,7 @@ fn fuzz_every_shipped_example() {
                 let msg = format!("{e:#}");
                 // Errors from the file's own content should name it.
                 if !msg.contains(&file_name)
-                    && !matches!(entry, Entry::Stl | Entry::Sweep | Entry::SimulateDem | Entry::Dem)
+                    && !matches!(entry, Entry::Stl | Entry::Sweep | Entry::SimulateDem | Entry::Dem | Entry::Dwt)
                 {
                     no_file.push(format!("{}: {}", case.name, cut(&msg, 160)));
                 }

@@ -112,14 +112,16 @@ pub struct Global {
 /// tests): the text to print, or the error.
 fn dispatch(cli: Cli) -> anyhow::Result<String> {
     let global = Global { materials: cli.materials, json: cli.json };
-    // The configuration file of the command, if it has one: an error raised by a library from
-    // what the file set (a lifter that does not fit, a time step too long) names the file like
-    // the reader's own errors do.
+    // The configuration or data file of the command, if it has one: an error raised by a
+    // library from what the file set (a lifter that does not fit, a time step too long, data a
+    // fit cannot use) names the file like the reader's own errors do.
     let config = match &cli.command {
         Command::Simulate(a) => a.config.clone(),
         Command::Sweep(a) => Some(a.config.clone()),
         Command::Dem { command: commands::dem::DemCommand::Run(a) } => Some(a.config.clone()),
         Command::Dwt { command: commands::dwt::DwtCommand::Simulate(a) } => a.config.clone(),
+        Command::Fit { command } => Some(command.data().to_path_buf()),
+        Command::Psd(a) => Some(a.data.clone()),
         _ => None,
     };
     let r = run_command(&global, cli.command);

@@ -712,6 +712,12 @@ fn default_max_time_step_fraction() -> f64 {
     DEFAULT_MAX_TIME_STEP_FRACTION
 }
 
+/// `x` for a message: as Rust prints it, or with an exponent when huge or tiny (`{}` of 1e300
+/// prints all its 301 digits).
+fn short_num(x: f64) -> String {
+    if x != 0.0 && !(1e-3..1e6).contains(&x.abs()) { format!("{x:.3e}") } else { format!("{x}") }
+}
+
 /// The most time steps one run may take: 10^9 (some hours of a small scene, days of a lab mill).
 /// A duration that needs more, e.g. `settle_s = 1e308` or a time step 10^-300 of the Rayleigh
 /// time, is refused by [`step_count`] before it starts instead of running without end.
@@ -721,12 +727,10 @@ pub const MAX_STEPS: u64 = 1_000_000_000;
 /// steps up to rounding giving exactly that number); an error naming `key` when the duration is
 /// negative or not finite, or the count is above [`MAX_STEPS`].
 pub fn step_count(key: &str, duration_s: f64, dt: f64) -> Result<u64> {
-    // Short in a message also when huge (`{}` of 1e300 prints all its digits).
-    let short = |x: f64| if x != 0.0 && !(1e-3..1e6).contains(&x.abs()) { format!("{x:.3e}") } else { format!("{x}") };
     if !(duration_s.is_finite() && duration_s >= 0.0) {
         return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
             "{key}: the duration must be finite and not negative, got {} s",
-            short(duration_s)
+            short_num(duration_s)
         ))));
     }
     let n = (duration_s / dt * (1.0 - 1e-12)).ceil();
@@ -734,7 +738,7 @@ pub fn step_count(key: &str, duration_s: f64, dt: f64) -> Result<u64> {
         return Err(DemError::Invalid(comminute_core::CoreError::InsufficientData(format!(
             "{key}: {} s at the time step of {dt:.3e} s is {n:.3e} steps, more than the limit of {MAX_STEPS}; \
              shorten it or use a longer time step",
-            short(duration_s)
+            short_num(duration_s)
         ))));
     }
     Ok(n as u64)
@@ -2139,15 +2143,16 @@ impl World {
         let ratio = dt / c.time_s;
         if ratio > limit {
             let what = match key {
-                TimeStepKey::Seconds(k) => format!("{k} = {dt} s"),
+                TimeStepKey::Seconds(k) => format!("{k} = {} s", short_num(dt)),
                 TimeStepKey::Fraction(k, f) => format!("{k} = {f} (a time step of {dt:.4e} s)"),
             };
             let fix = match key {
                 TimeStepKey::Seconds(_) => format!("{:.3e} s", limit * c.time_s),
-                TimeStepKey::Fraction(_, f) => format!("{:.3}", f * limit / ratio),
+                TimeStepKey::Fraction(_, f) => short_num(f * limit / ratio),
             };
+            let ratio = if ratio < 1e6 { format!("{ratio:.3}") } else { format!("{ratio:.3e}") };
             return bad(format!(
-                "{what} is {ratio:.3} times the critical time step of the stiffest contact ({}); the limit is {limit} \
+                "{what} is {ratio} times the critical time step of the stiffest contact ({}); the limit is {limit} \
                  of it, beyond which the contacts are not resolved and the run creates energy: set {} below {fix} \
                  (0.1 to 0.2 of the critical time step is the usual choice)",
                 c.describe(),

@@ -99,6 +99,23 @@ pub struct AlphaArgs {
     pub terms: Vec<String>,
 }
 
+impl FitCommand {
+    /// The data file of the fit.
+    pub fn data(&self) -> &std::path::Path {
+        match self {
+            FitCommand::Jk(a)
+            | FitCommand::King(a)
+            | FitCommand::Tavares(a)
+            | FitCommand::Beta(a)
+            | FitCommand::Austin(a)
+            | FitCommand::Rate(a) => &a.data,
+            FitCommand::Alpha(a) => &a.data,
+            FitCommand::Fracture(a) => &a.data,
+            FitCommand::Selection(a) => &a.data,
+        }
+    }
+}
+
 pub fn run(global: &Global, cmd: &FitCommand) -> Result<String> {
     match cmd {
         FitCommand::Jk(a) => jk(global, a),
