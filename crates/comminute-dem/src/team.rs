@@ -523,7 +523,7 @@ mod tests {
             });
             // The caller ran it; nobody is still inside.
             let c = count.load(Ordering::SeqCst);
-            assert!((1..=3).contains(&c));
+            assert!((1..=3).contains(&c), "round {round}: the task ran {c} times on 3 threads");
             assert_eq!(inside.load(Ordering::SeqCst), 0);
         }
     }
