@@ -122,6 +122,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<String> {
         Command::Dwt { command: commands::dwt::DwtCommand::Simulate(a) } => a.config.clone(),
         Command::Fit { command } => Some(command.data().to_path_buf()),
         Command::Psd(a) => Some(a.data.clone()),
+        Command::Pbm { command } => Some(command.config().to_path_buf()),
         _ => None,
     };
     let r = run_command(&global, cli.command);

@@ -386,16 +386,11 @@ pub fn verify(dir: &Path) -> Result<Manifest, IoError> {
     Ok(m)
 }
 
-/// `s` cut to `max` characters with an ellipsis.
-fn cut(s: &str, max: usize) -> String {
-    if s.chars().count() <= max { s.to_string() } else { s.chars().take(max).collect::<String>() + "..." }
-}
-
 /// The first few names of a list, for a message.
 fn cut_list(names: &[String]) -> String {
     let mut v: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
     v.sort_unstable();
-    let shown: Vec<String> = v.iter().take(3).map(|s| format!("'{}'", cut(s, 40))).collect();
+    let shown: Vec<String> = v.iter().take(3).map(|s| format!("'{}'", crate::pbm_config::cut(s))).collect();
     if v.len() > 3 { format!("{} and {} more", shown.join(", "), v.len() - 3) } else { shown.join(", ") }
 }
 

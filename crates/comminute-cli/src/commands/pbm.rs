@@ -49,17 +49,20 @@ pub struct BatchArgs {
 }
 
 pub fn run(global: &Global, cmd: &PbmCommand) -> Result<String> {
-    let (a, r) = match cmd {
-        PbmCommand::Batch(a) => (a, batch(global, a)),
-        PbmCommand::Continuous(a) => (a, continuous(global, a)),
-        PbmCommand::Circuit(a) => (a, circuit(global, a)),
-    };
-    // An error of the model built from the configuration (a rate that overflows, a solution
-    // that does not conserve mass) names the configuration like the reader's errors do.
-    r.map_err(|e| {
-        let name = a.config.display().to_string();
-        if format!("{e:#}").contains(&name) { e } else { e.context(name) }
-    })
+    match cmd {
+        PbmCommand::Batch(a) => batch(global, a),
+        PbmCommand::Continuous(a) => continuous(global, a),
+        PbmCommand::Circuit(a) => circuit(global, a),
+    }
+}
+
+impl PbmCommand {
+    /// The configuration file of the command.
+    pub fn config(&self) -> &std::path::Path {
+        match self {
+            PbmCommand::Batch(a) | PbmCommand::Continuous(a) | PbmCommand::Circuit(a) => &a.config,
+        }
+    }
 }
 
 /// The material lookup the config readers use.
