@@ -256,7 +256,7 @@ pub struct BreakageCounts {
     /// Wall-clock time spent replacing broken particles (s; for benchmarks, not deterministic).
     #[serde(default)]
     pub apply_s: f64,
-    /// With [`World::check_breakage_energy`]: the largest change of the world's kinetic +
+    /// With [`World::check_breakage_energy`](crate::world::WorldState::check_breakage_energy): the largest change of the world's kinetic +
     /// gravitational + elastic energy across the replacement of the particles broken in one
     /// step, the energy the fines took out of the simulation counted as kept
     /// ([`BreakageCounts::fines_energy_j`]) (J); it must not be positive (up to rounding).
@@ -368,7 +368,7 @@ impl BreakageState {
     }
 
     /// Puts the state of particle `order[k]` at `k`, and renames the excluded pairs, as
-    /// [`World::sort_particles`] renumbers the particles (see [`BreakageState::rename_excluded`]).
+    /// [`World::sort_particles`](crate::world::WorldState::sort_particles) renumbers the particles (see [`BreakageState::rename_excluded`]).
     pub fn renumber(&mut self, order: &[usize], keep: impl Fn((u32, u32)) -> bool, new: impl Fn(u32) -> u32) {
         debug_assert!(self.pending.is_empty());
         reorder(&mut self.strength, order);
@@ -499,10 +499,10 @@ pub struct OreProduct {
 
 use crate::events::CollisionKind;
 use crate::neighbor::nearest_image;
+use crate::state::{Contact, FREE, WallSlot, WorldState, reorder};
 use crate::walls::WallContacts;
-use crate::world::{Contact, FREE, WallSlot, World, reorder};
 
-impl World {
+impl WorldState {
     /// Lets the particles of the ore materials of `spec` break (see the module documentation).
     /// Every particle's material must be below `spec.ores.len()`; strengths are drawn now for
     /// the particles present and, for particles added later, when the world next runs.
@@ -598,31 +598,15 @@ impl World {
         })
     }
 
-    /// Evaluates the ended loading episodes and replaces the broken particles by their progeny.
-    pub(crate) fn apply_breakage(&mut self) -> Result<()> {
-        let check = self.breakage.as_ref().is_some_and(|b| b.check_energy);
-        let e0 = if check {
-            self.ensure_neighbours()?;
-            Some(self.mechanical_energy())
-        } else {
-            None
-        };
+    /// Evaluates the ended loading episodes and replaces the broken particles by their progeny
+    /// (the breakage stage of a step, `step::Workspace::apply_breakage`, calls it and books the
+    /// energy check).
+    pub(crate) fn break_pending(&mut self) -> Result<()> {
         let Some(mut b) = self.breakage.take() else { return Ok(()) };
-        let (events_before, fines_before) = (b.records.len(), b.counts.fines_energy_j);
         let t0 = std::time::Instant::now();
         let r = self.apply_breakage_with(&mut b);
         b.counts.apply_s += t0.elapsed().as_secs_f64();
         self.breakage = Some(b);
-        if let Some(e0) = e0
-            && self.breakage_records().len() > events_before
-        {
-            self.ensure_neighbours()?;
-            let fines = self.breakage.as_ref().map_or(0.0, |b| b.counts.fines_energy_j - fines_before);
-            let jump = self.mechanical_energy() + fines - e0;
-            if let Some(b) = &mut self.breakage {
-                b.counts.max_energy_jump_j = Some(b.counts.max_energy_jump_j.map_or(jump, |m| m.max(jump)));
-            }
-        }
         r
     }
 
@@ -692,7 +676,6 @@ impl World {
             }
             self.wall_slots[i][s] = WallSlot::default();
         }
-        self.invalidate_contact_flags();
         let (prog, t10, alpha) = b.progeny(i, mat, 2.0 * r0, rho, e_k)?;
         let masses = prog.masses_kg(rho);
         let fines = m0 - masses.iter().sum::<f64>();

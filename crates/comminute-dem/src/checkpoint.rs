@@ -33,8 +33,9 @@ use crate::mesh::mesh_wall_ids;
 use crate::mill::{MillCheckpoint, MillPhases};
 use crate::ore_mill::OreMillCheckpoint;
 use crate::scene::SceneSpec;
+use crate::state::FREE;
 use crate::walls::{WALL_END_Y0, WALL_END_YL, WALL_SHELL, lifter_wall_id};
-use crate::world::{FREE, World};
+use crate::world::World;
 
 /// The format tag of the checkpoint envelope of this version (see the module docs).
 pub const FILE_FORMAT: &str = "comminute-checkpoint-2";

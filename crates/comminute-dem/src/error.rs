@@ -18,7 +18,7 @@ pub enum DemError {
     Unstable {
         /// Simulated time (s).
         time_s: f64,
-        /// The particle's id ([`crate::world::World::id`]: its index unless the world renumbers
+        /// The particle's id ([`crate::world::World::id`](crate::world::WorldState::id): its index unless the world renumbers
         /// its particles).
         particle: usize,
         /// What happened and what to do.

@@ -1,4 +1,4 @@
-//! The contact laws (M-34 .. M-36) for `L` contacts at once, in structure-of-arrays form, so
+//! The contact law (M-34 .. M-36) for `L` contacts at once, in structure-of-arrays form, so
 //! that the compiler turns each operation into one vector instruction. The engine evaluates the
 //! touching ball pairs 4 at a time with AVX2 where the processor has it (detected at run time;
 //! the particle data are then gathered with AVX2's gather instructions, [`gather3_avx2`]), 2 at
@@ -6,20 +6,24 @@
 //!
 //! 8 lanes with AVX-512 were measured too, and were 15 % slower than the scalar law on the lab
 //! mill: the last chunk of each block is half empty, and the wider registers spill more (see
-//! `docs/benchmarks.md`, seventh session).
+//! `docs/benchmarks.md`, 15 December 2026).
 //!
-//! Every lane performs exactly the operations of the scalar [`crate::contact::contact_force_pred`],
-//! in the same order, and takes both sides of each of its branches, keeping the one the scalar
-//! code takes. IEEE arithmetic (no fused multiply-adds: Rust never contracts) then gives the same
-//! bits, whatever the width: the test `lanes_equal_the_scalar_contact_law_bit_for_bit` checks it
-//! on random contacts for every width this processor runs.
+//! The law itself is not here: it is written once, generic over the number type, in
+//! `contact/law.rs` and its slots; this file gives it the lane types ([`F`], [`V`], [`M`]), whose
+//! every operation is the scalar IEEE operation lane by lane, in the same order. A choice
+//! between two values takes both and keeps the one each lane takes. IEEE arithmetic (no fused
+//! multiply-adds: Rust never contracts) then gives the scalar law's bits, whatever the width: the
+//! test `lanes_equal_the_scalar_contact_law_bit_for_bit` checks it on random contacts for every
+//! width this processor runs.
 //!
-//! The lanes of one call share the kind of contact law ([`LaneKind`]: normal model, rolling
+//! The lanes of one call share the kind of contact law ([`LawKind`]: normal model, rolling
 //! model, clipping); the parameter values may differ from lane to lane.
 
 #[cfg(test)]
 use crate::contact::ContactGeometry;
-use crate::contact::{ContactForces, ContactHistory, NormalModel, PairParams, ROLLING_OMEGA_EPS_RAD_S, RollingModel};
+use crate::contact::law::{LawInput, LawKind, LawOutput, LawParams, evaluate};
+use crate::contact::num::{Mask, Pick, Real, Vec3};
+use crate::contact::{ContactForces, ContactHistory, PairParams};
 use glam::DVec3;
 
 /// How the engine evaluates the contacts of touching particle pairs (the results are the same
@@ -189,82 +193,109 @@ impl<const L: usize> V<L> {
     }
 }
 
-/// `L` Hertz-Mindlin contacts: their [`ContactGeometry`](crate::contact::ContactGeometry), end-of-step velocities `v_pred`,
-/// histories and per-lane pair parameters (the fields of [`PairParams`] that vary).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Lanes<const L: usize> {
-    pub(crate) overlap: F<L>,
-    pub(crate) normal: V<L>,
-    pub(crate) r_eff: F<L>,
-    pub(crate) m_eff: F<L>,
-    pub(crate) radius_i: F<L>,
-    pub(crate) radius_j: F<L>,
-    pub(crate) v_rel: V<L>,
-    pub(crate) omega_i: V<L>,
-    pub(crate) omega_j: V<L>,
-    pub(crate) v_pred: V<L>,
-    pub(crate) xi: V<L>,
-    pub(crate) rolling_torque: V<L>,
-    pub(crate) params: LaneParams<L>,
+impl<const L: usize> Real for F<L> {
+    type Mask = M<L>;
+    type Vec = V<L>;
+    #[inline(always)]
+    fn splat(a: f64) -> Self {
+        F::splat(a)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        F::abs(self)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        F::max(self, o)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> M<L> {
+        F::gt(self, o)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> M<L> {
+        F::lt(self, o)
+    }
+    #[inline(always)]
+    fn ne(self, o: Self) -> M<L> {
+        F::ne(self, o)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> M<L> {
+        F::is_finite(self)
+    }
+    #[inline(always)]
+    fn times(self, v: V<L>) -> V<L> {
+        F::times(self, v)
+    }
 }
 
-/// The values of the lanes' [`PairParams`] that the law uses.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct LaneParams<const L: usize> {
-    pub(crate) e_star: F<L>,
-    pub(crate) g_star: F<L>,
-    pub(crate) beta: F<L>,
-    pub(crate) mu_s: F<L>,
-    pub(crate) mu_r: F<L>,
-    /// The linear model's stiffnesses K_n, K_t (N/m; zero for Hertz-Mindlin).
-    pub(crate) kn: F<L>,
-    pub(crate) kt: F<L>,
+impl<const L: usize> Vec3<F<L>> for V<L> {
+    const ZERO: Self = V::ZERO;
+    #[inline(always)]
+    fn dot(self, o: Self) -> F<L> {
+        V::dot(self, o)
+    }
+    #[inline(always)]
+    fn length_squared(self) -> F<L> {
+        V::length_squared(self)
+    }
+    #[inline(always)]
+    fn cross(self, o: Self) -> Self {
+        V::cross(self, o)
+    }
+    #[inline(always)]
+    fn scaled(self, s: F<L>) -> Self {
+        V::scaled(self, s)
+    }
 }
+
+impl<const L: usize> Mask for M<L> {
+    /// Both values, kept lane by lane.
+    #[inline(always)]
+    fn select<T: Pick<Self>>(self, a: impl FnOnce() -> T, b: impl FnOnce() -> T) -> T {
+        T::pick(self, a(), b())
+    }
+}
+
+impl<const L: usize> Pick<M<L>> for F<L> {
+    #[inline(always)]
+    fn pick(m: M<L>, a: Self, b: Self) -> Self {
+        m.pick(a, b)
+    }
+}
+
+impl<const L: usize> Pick<M<L>> for V<L> {
+    #[inline(always)]
+    fn pick(m: M<L>, a: Self, b: Self) -> Self {
+        m.pick_v(a, b)
+    }
+}
+
+/// `L` contacts: their geometry, end-of-step velocities, histories and parameters.
+pub(crate) type Lanes<const L: usize> = LawInput<F<L>>;
+
+/// The values of the lanes' [`PairParams`] that the law uses.
+pub(crate) type LaneParams<const L: usize> = LawParams<F<L>>;
 
 impl<const L: usize> LaneParams<L> {
     /// The values of `p[l]` in lane `l`.
     #[inline(always)]
-    pub(crate) fn of(p: [&PairParams; L]) -> Self {
-        let linear = |p: &PairParams| match p.normal {
-            NormalModel::LinearSpringDashpot { kn_n_per_m, kt_n_per_m } => (kn_n_per_m, kt_n_per_m),
-            NormalModel::HertzMindlin => (0.0, 0.0),
-        };
-        LaneParams {
+    pub(crate) fn of_lanes(p: [&PairParams; L]) -> Self {
+        let p = p.map(LawParams::of);
+        LawParams {
             e_star: F(p.map(|p| p.e_star)),
             g_star: F(p.map(|p| p.g_star)),
             beta: F(p.map(|p| p.beta)),
             mu_s: F(p.map(|p| p.mu_s)),
             mu_r: F(p.map(|p| p.mu_r)),
-            kn: F(p.map(|p| linear(p).0)),
-            kt: F(p.map(|p| linear(p).1)),
+            kn: F(p.map(|p| p.kn)),
+            kt: F(p.map(|p| p.kt)),
         }
-    }
-}
-
-/// What the lanes of one call share: the kind of law of their [`PairParams`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) struct LaneKind {
-    /// The linear spring-dashpot model (M-34) instead of Hertz-Mindlin (M-35).
-    pub(crate) linear: bool,
-    pub(crate) rolling: RollingModel,
-    pub(crate) clip: bool,
-}
-
-impl LaneKind {
-    /// The kind of `p`.
-    #[inline(always)]
-    pub(crate) fn of(p: &PairParams) -> Self {
-        LaneKind {
-            linear: matches!(p.normal, NormalModel::LinearSpringDashpot { .. }),
-            rolling: p.rolling,
-            clip: p.clip_normal,
-        }
-    }
-
-    /// The kind shared by all of `params`, if they share one.
-    pub(crate) fn shared<'a>(mut params: impl Iterator<Item = &'a PairParams>) -> Option<Self> {
-        let first = LaneKind::of(params.next()?);
-        params.all(|p| LaneKind::of(p) == first).then_some(first)
     }
 }
 
@@ -286,7 +317,7 @@ impl<const L: usize> Lanes<L> {
             v_pred: V::ZERO,
             xi: V::ZERO,
             rolling_torque: V::ZERO,
-            params: LaneParams::of([p; L]),
+            params: LaneParams::of_lanes([p; L]),
         }
     }
 }
@@ -312,22 +343,7 @@ impl<const L: usize> Lanes<L> {
 
 /// What [`contact_forces`] gives per lane: the fields of [`ContactForces`] and the updated
 /// history.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct LanesOut<const L: usize> {
-    pub(crate) force_i: V<L>,
-    pub(crate) torque_i: V<L>,
-    pub(crate) torque_j: V<L>,
-    pub(crate) rolling_torque_i: V<L>,
-    pub(crate) rolling_torque_j: V<L>,
-    pub(crate) fn_elastic: F<L>,
-    pub(crate) fn_total: F<L>,
-    pub(crate) sliding: M<L>,
-    pub(crate) power_normal_w: F<L>,
-    pub(crate) power_tangential_w: F<L>,
-    pub(crate) power_rolling_w: F<L>,
-    pub(crate) xi: V<L>,
-    pub(crate) rolling_torque: V<L>,
-}
+pub(crate) type LanesOut<const L: usize> = LawOutput<F<L>>;
 
 impl<const L: usize> LanesOut<L> {
     /// Lane `l` as the scalar law's result.
@@ -359,123 +375,8 @@ impl<const L: usize> LanesOut<L> {
 /// the kind `kind` (M-34 or M-35, M-36), bit for bit (see the module docs). Lanes that hold no
 /// contact may hold anything; their results are to be ignored.
 #[inline(always)]
-pub(crate) fn contact_forces<const L: usize>(c: &Lanes<L>, kind: LaneKind, dt: f64) -> LanesOut<L> {
-    let LaneKind { linear, rolling, clip } = kind;
-    let zero = F::splat(0.0);
-    let n = c.normal;
-    let delta = c.overlap;
-    let m = c.m_eff;
-    let dt = F::splat(dt);
-
-    let v_sep = c.v_rel.dot(n);
-    let vn = -v_sep;
-    let v_t = c.v_rel - v_sep.times(n);
-    let vp_sep = c.v_pred.dot(n);
-    let vp_t = c.v_pred - vp_sep.times(n);
-
-    let (fn_el, k_t, gamma_n, gamma_t) = if linear {
-        let cd = F::splat(-2.0) * c.params.beta * m.sqrt();
-        (c.params.kn * delta, c.params.kt, cd * c.params.kn.sqrt(), cd * c.params.kt.sqrt())
-    } else {
-        let sqrt_rd = (c.r_eff * delta).sqrt();
-        let s_n = F::splat(2.0) * c.params.e_star * sqrt_rd;
-        let k_t = F::splat(8.0) * c.params.g_star * sqrt_rd;
-        let cd = -F::splat(crate::contact::TWO_SQRT_5_6) * c.params.beta * (sqrt_rd * m).sqrt();
-        (
-            F::splat(2.0 / 3.0) * s_n * delta,
-            k_t,
-            cd * (F::splat(2.0) * c.params.e_star).sqrt(),
-            cd * (F::splat(8.0) * c.params.g_star).sqrt(),
-        )
-    };
-
-    let f_n0 = fn_el + gamma_n * vn;
-    let (f_n, power_normal_w) = if clip {
-        let clipped = f_n0.lt(zero);
-        (clipped.pick(zero, f_n0), clipped.pick(fn_el * vp_sep, gamma_n * v_sep * vp_sep).max(zero))
-    } else {
-        (f_n0, (gamma_n * v_sep * vp_sep).max(zero))
-    };
-
-    // Tangential history, rotated into the tangent plane keeping its length (where it has a
-    // normal part), then advanced.
-    let xi0 = c.xi;
-    let xi_n = xi0.dot(n);
-    let len2 = xi0.length_squared();
-    let xi_p = xi0 - xi_n.times(n);
-    let len2_t = xi_p.length_squared();
-    let rescaled = len2_t.gt(F::splat(1e-24) * len2).pick_v(xi_p.scaled((len2 / len2_t).sqrt()), V::ZERO);
-    let xi = xi_n.ne(zero).pick_v(rescaled, xi0) + v_t.scaled(dt);
-
-    let f_t0 = (-k_t).times(xi) - gamma_t.times(v_t);
-    let cap = c.params.mu_s * f_n.abs();
-    let ft2 = f_t0.length_squared();
-    let sliding = ft2.gt(cap * cap);
-    let f_t_slide = f_t0.scaled(cap / ft2.sqrt());
-    let xi_slide = k_t.gt(zero).pick_v(f_t_slide.scaled(F::splat(-1.0) / k_t), V::ZERO);
-    let at_half = (-f_t_slide.dot(v_t)).max(zero);
-    let vt2 = v_t.length_squared();
-    let p_slide = vt2.gt(F::splat(1e-12)).pick(at_half * v_t.dot(vp_t) / vt2, at_half);
-    let p_stick = gamma_t * v_t.dot(vp_t);
-    let f_t = sliding.pick_v(f_t_slide, f_t0);
-    let xi = sliding.pick_v(xi_slide, xi);
-    let power_tangential_w = sliding.pick(p_slide, p_stick).max(zero);
-
-    let eps2 = F::splat(ROLLING_OMEGA_EPS_RAD_S * ROLLING_OMEGA_EPS_RAD_S);
-    let finite_j = c.radius_j.is_finite();
-    let mut rolling_torque = c.rolling_torque;
-    let (rolling_torque_i, rolling_torque_j, power_rolling_w) = match rolling {
-        RollingModel::None => (V::ZERO, V::ZERO, -V::ZERO.dot(c.omega_i - c.omega_j)),
-        RollingModel::Edem => {
-            let own = |w: V<L>, r: F<L>| {
-                let w2 = w.length_squared();
-                w2.gt(eps2).pick_v(w.scaled(-c.params.mu_r * f_n.abs() * r / w2.sqrt()), V::ZERO)
-            };
-            let tau_i = own(c.omega_i, c.radius_i);
-            let tau_j = finite_j.pick_v(own(c.omega_j, c.radius_j), V::ZERO);
-            (tau_i, tau_j, -(tau_i.dot(c.omega_i) + tau_j.dot(c.omega_j)))
-        }
-        RollingModel::Liggghts => {
-            let w = c.omega_i - c.omega_j;
-            let w = w - w.dot(n).times(n);
-            let w2 = w.length_squared();
-            let tau_i = w2.gt(eps2).pick_v(w.scaled(-c.params.mu_r * fn_el * c.r_eff / w2.sqrt()), V::ZERO);
-            (tau_i, -tau_i, -tau_i.dot(c.omega_i - c.omega_j))
-        }
-        RollingModel::Epsd2 => {
-            let w = c.omega_i - c.omega_j;
-            let w_t = w - w.dot(n).times(n);
-            let k_r = k_t * c.r_eff * c.r_eff;
-            let mm = c.rolling_torque + w_t.scaled(k_r * dt);
-            let cap = c.params.mu_r * f_n.abs() * c.r_eff;
-            let mag2 = mm.length_squared();
-            let mm = mag2.gt(cap * cap).pick_v(mm.scaled(cap / mag2.sqrt()), mm);
-            rolling_torque = mm;
-            let tau_i = -mm;
-            (tau_i, -tau_i, -tau_i.dot(c.omega_i - c.omega_j))
-        }
-    };
-
-    let ft_x_n = f_t.cross(n);
-    let half = F::splat(0.5);
-    let torque_i = (c.radius_i - half * delta).times(ft_x_n) + rolling_torque_i;
-    let torque_j = finite_j.pick_v((c.radius_j - half * delta).times(ft_x_n) + rolling_torque_j, rolling_torque_j);
-
-    LanesOut {
-        force_i: f_n.times(n) + f_t,
-        torque_i,
-        torque_j,
-        rolling_torque_i,
-        rolling_torque_j,
-        fn_elastic: fn_el,
-        fn_total: f_n,
-        sliding,
-        power_normal_w,
-        power_tangential_w,
-        power_rolling_w,
-        xi,
-        rolling_torque,
-    }
+pub(crate) fn contact_forces<const L: usize>(c: &Lanes<L>, kind: LawKind, dt: f64) -> LanesOut<L> {
+    evaluate(c, kind, dt)
 }
 
 // `gather3_avx2` reads a `DVec3` as three consecutive `f64`.
@@ -528,7 +429,7 @@ pub(crate) unsafe fn gather_avx2(a: &[f64], idx: &[usize; 4]) -> F<4> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contact::{NormalModel, contact_force_pred};
+    use crate::contact::{NormalModel, RollingModel, contact_force_pred};
     use proptest::prelude::*;
 
     fn unit(a: f64, b: f64) -> DVec3 {
@@ -593,7 +494,7 @@ mod tests {
             for (l, (g, vp, h)) in chunk.iter().enumerate() {
                 lanes.set(l, g, h, *vp);
             }
-            let out = contact_forces(&lanes, LaneKind::of(p), 7.5e-6);
+            let out = contact_forces(&lanes, LawKind::of(p), 7.5e-6);
             for (l, (g, vp, h)) in chunk.iter().enumerate() {
                 let mut h_scalar = *h;
                 let f = contact_force_pred(g, p, &mut h_scalar, 7.5e-6, *vp);

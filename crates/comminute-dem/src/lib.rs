@@ -55,6 +55,8 @@ pub mod ore_mill;
 pub mod progeny;
 pub mod scene;
 pub mod spectrum;
+pub mod state;
+mod step;
 pub mod strength;
 mod team;
 pub mod walls;

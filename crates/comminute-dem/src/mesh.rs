@@ -19,7 +19,7 @@
 //!   its drums in). A particle is queried by rotating its centre into the mesh frame
 //!   ([`DrumPose::to_drum`]), and the contacts are rotated back; the wall moves at
 //!   `(0, omega, 0) x contact_point`. The world has one drum angle: rotating meshes turn with
-//!   [`crate::world::World::drum`] (at rest at `theta = 0` when there is none). A drum whose
+//!   [`crate::world::World::drum`](crate::world::WorldState::drum) (at rest at `theta = 0` when there is none). A drum whose
 //!   analytic walls are switched off ([`crate::walls::Drum::without_walls`]) carries an STL drum
 //!   alone.
 //! * [`MeshMotion::Translating`]: at world time `t` the mesh is displaced by
@@ -83,7 +83,7 @@
 //!
 //! # In the world
 //!
-//! [`crate::world::World::meshes`] holds the mesh walls; their contacts join the drum's and the
+//! [`crate::world::World::meshes`](crate::world::WorldState::meshes) holds the mesh walls; their contacts join the drum's and the
 //! planes' in the force loop and in every wall query (energy accounting, breakage), with the
 //! wall's velocity at the contact point. The contacts of a rotating mesh are drum contacts: their
 //! torque about the axis (and the rolling reaction, for LIGGGHTS' rolling model) adds to the drum

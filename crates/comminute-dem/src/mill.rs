@@ -172,7 +172,7 @@ pub struct MillSpec {
     /// [`TriMesh::from_stl_bytes`]); the library reads no file.
     pub drum_mesh: Option<TriMesh>,
     /// Periodic along the axis: the analytic drum has no end plates and the world is a slice
-    /// `length_m` long of an endless mill (no end-wall effects; see [`World::period_y`]). The
+    /// `length_m` long of an endless mill (no end-wall effects; see [`World::period_y`](crate::world::WorldState::period_y)). The
     /// ball count is still that of the slice's volume (M-38). Not with a `drum_mesh`, and the
     /// slice must be longer than about 2.2 ball diameters.
     pub periodic: bool,
@@ -507,9 +507,9 @@ impl MillSpec {
     /// of balls between two lifters that turn with the drum under large forces (a triangle mesh
     /// breaks the symmetry by itself through its round-off).
     ///
-    /// The world keeps its balls in a spatial order ([`World::sort_particles`]): a run renumbers
-    /// them at its neighbour builds, and they keep their ids ([`World::id`]: the order of
-    /// insertion), by which collision events and [`World::indices_by_id`] name them.
+    /// The world keeps its balls in a spatial order ([`World::sort_particles`](crate::world::WorldState::sort_particles)): a run renumbers
+    /// them at its neighbour builds, and they keep their ids ([`World::id`](crate::world::WorldState::id): the order of
+    /// insertion), by which collision events and [`World::indices_by_id`](crate::world::WorldState::indices_by_id) name them.
     pub fn build(&self) -> Result<World> {
         let counts = self.ball_counts()?;
         let bb = PairParams::mix(
@@ -1045,7 +1045,7 @@ mod tests {
         assert!(in_register > n, "{in_register}");
         // the same on every build
         let again = s.build().unwrap();
-        assert_eq!((again.pos, again.vel), (w.pos.clone(), w.vel.clone()));
+        assert_eq!((&again.pos, &again.vel), (&w.pos, &w.vel));
     }
 
     #[test]
@@ -1178,9 +1178,9 @@ mod tests {
             w.drum.as_mut().unwrap().omega = spec.omega();
             w.run(5_000).unwrap();
         }
-        let clear = skipping.wall_clear.iter().filter(|&&c| c).count();
+        let clear = skipping.work.wall_clear.iter().filter(|&&c| c).count();
         assert!(clear > 100 && clear < skipping.len() - 50, "{clear} of {} balls clear of the walls", skipping.len());
-        assert!(querying.wall_clear.is_empty());
+        assert!(querying.work.wall_clear.is_empty());
         assert!(skipping.totals.wall_contact_steps > 500_000, "{}", skipping.totals.wall_contact_steps);
         assert_eq!(skipping.pos, querying.pos);
         assert_eq!(skipping.omega, querying.omega);
@@ -1192,17 +1192,17 @@ mod tests {
         let spec = MillSpec { settle_s: 0.0, drum_mesh: Some(cylinder_mesh(0.075, 0.10, 48)), ..small_smooth_mill() };
         let mut w = spec.build().unwrap();
         w.run(200).unwrap();
-        assert!(w.mesh_candidates.built && w.mesh_candidates_fresh());
-        let built_at = w.mesh_candidates.theta;
+        assert!(w.work.mesh_candidates.built && w.work.mesh_candidates_fresh(&w.state));
+        let built_at = w.work.mesh_candidates.theta;
         // Half the skin at the largest distance from the axis is the most the drum may turn.
-        let turn = 0.5 * w.neighbour_skin() / w.mesh_candidates.r_max;
+        let turn = 0.5 * w.neighbour_skin() / w.work.mesh_candidates.r_max;
         w.drum.as_mut().unwrap().theta = built_at + 0.9 * turn;
-        assert!(w.mesh_candidates_fresh());
+        assert!(w.work.mesh_candidates_fresh(&w.state));
         w.drum.as_mut().unwrap().theta = built_at + 1.1 * turn;
-        assert!(!w.mesh_candidates_fresh());
+        assert!(!w.work.mesh_candidates_fresh(&w.state));
         w.run(1).unwrap();
-        assert!(w.mesh_candidates_fresh());
-        assert!(w.mesh_candidates.theta > built_at + turn);
+        assert!(w.work.mesh_candidates_fresh(&w.state));
+        assert!(w.work.mesh_candidates.theta > built_at + turn);
     }
 
     #[test]
@@ -1210,22 +1210,22 @@ mod tests {
         let spec = MillSpec { settle_s: 0.0, drum_mesh: Some(cylinder_mesh(0.075, 0.10, 48)), ..small_smooth_mill() };
         let mut w = spec.build().unwrap();
         w.run(50).unwrap();
-        let builds = w.mesh_candidates.builds;
+        let builds = w.work.mesh_candidates.builds;
         // A new run on the same walls keeps them (a mill advances in chunks, each a run).
         w.run(0).unwrap();
-        assert_eq!(w.mesh_candidates.builds, builds);
+        assert_eq!(w.work.mesh_candidates.builds, builds);
         // A different mesh, a changed drum or a new radius rebuilds them.
         w.meshes[0].mesh = cylinder_mesh(0.075, 0.10, 96);
         w.run(0).unwrap();
-        assert_eq!(w.mesh_candidates.builds, builds + 1);
+        assert_eq!(w.work.mesh_candidates.builds, builds + 1);
         w.drum.as_mut().unwrap().drum.length_m *= 1.01;
         w.run(0).unwrap();
-        assert_eq!(w.mesh_candidates.builds, builds + 2);
+        assert_eq!(w.work.mesh_candidates.builds, builds + 2);
         w.radius[0] *= 0.99;
         w.run(0).unwrap();
-        assert_eq!(w.mesh_candidates.builds, builds + 3);
+        assert_eq!(w.work.mesh_candidates.builds, builds + 3);
         w.run(0).unwrap();
-        assert_eq!(w.mesh_candidates.builds, builds + 3);
+        assert_eq!(w.work.mesh_candidates.builds, builds + 3);
     }
 
     #[test]

@@ -160,7 +160,7 @@ impl OreMillResult {
 pub struct OreMillCheckpoint {
     /// Format tag, [`OreMillCheckpoint::FORMAT`].
     pub format: String,
-    /// Balls (the particles of the first ids, [`World::id`]).
+    /// Balls (the particles of the first ids, [`World::id`](crate::world::WorldState::id)).
     pub n_balls: usize,
     /// Ore particles of the feed.
     pub n_feed_particles: usize,

@@ -168,7 +168,7 @@ pub struct SceneSpec {
     /// Threads of the force computation.
     pub threads: usize,
     /// The largest overlap before a step fails, as a fraction of the smaller radius (see
-    /// [`World::max_overlap_fraction`]).
+    /// [`World::max_overlap_fraction`](crate::world::WorldState::max_overlap_fraction)).
     pub max_overlap_fraction: f64,
     /// Particles that break, if any.
     pub breakage: Option<SceneBreakage>,

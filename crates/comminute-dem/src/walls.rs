@@ -566,7 +566,7 @@ impl Drum {
     /// and an empty [`Drum::triangulate`]. Its [`crate::world::DrumState`] still turns, carrying
     /// the mesh walls that rotate with it: an STL drum in place of the analytic one is
     /// `Drum::smooth(d, l)?.without_walls()` plus a [`crate::mesh::MeshWall::rotating`] in
-    /// [`crate::world::World::meshes`].
+    /// [`crate::world::World::meshes`](crate::world::WorldState::meshes).
     pub fn without_walls(mut self) -> Self {
         self.analytic_walls = false;
         self

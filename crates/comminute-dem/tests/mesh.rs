@@ -504,7 +504,7 @@ fn a_world_with_a_mesh_resumes_from_a_checkpoint_exactly() {
     v.as_object_mut().unwrap().remove("meshes");
     v["drum"]["drum"].as_object_mut().unwrap().remove("analytic_walls");
     let old: World = serde_json::from_value(v).unwrap();
-    assert!(old.meshes.is_empty() && old.drum.unwrap().drum.analytic_walls);
+    assert!(old.meshes.is_empty() && old.drum.as_ref().unwrap().drum.analytic_walls);
 }
 
 #[test]

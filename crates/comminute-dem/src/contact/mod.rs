@@ -7,8 +7,23 @@
 //! geometry and kinematics ([`ContactGeometry`]), the pre-mixed pair parameters ([`PairParams`],
 //! computed once per material pair with [`PairParams::mix`]), the per-contact history
 //! ([`ContactHistory`]) and the time step, and returns the forces, torques and dissipation rates
-//! ([`ContactForces`]). No allocation, no dynamic dispatch (one `match` on a `Copy` enum per
-//! pair), SI units, `f64` throughout.
+//! ([`ContactForces`]). No allocation, no dynamic dispatch, SI units, `f64` throughout.
+//!
+//! # Where the law is written
+//!
+//! Once, generic over the number type, so that the scalar path and the lanes that evaluate
+//! several contacts at once (`lanes.rs`) take every edit together: `law.rs` composes four
+//! sub-models, each in its own file (the slots of LAMMPS' GRANULAR package):
+//!
+//! | slot | file | models |
+//! |---|---|---|
+//! | normal | `normal.rs` | Hertz-Mindlin (M-35), linear spring (M-34) |
+//! | damping | `damping.rs` | restitution-based viscous damping, normal force clipping |
+//! | tangential | `tangential.rs` | spring with history and Coulomb cap (M-35) |
+//! | rolling | `rolling.rs` | none, EDEM type A, LIGGGHTS `cdt` and `epsd2` (M-36) |
+//!
+//! `num.rs` holds the arithmetic they are written in (`f64` and glam's `DVec3` here; the lane
+//! types implement it in `lanes.rs`).
 //!
 //! # Sign conventions (what the caller must know)
 //!
@@ -42,6 +57,13 @@ use std::f64::consts::PI;
 
 use crate::error::{DemError, Result};
 use comminute_core::CoreError;
+
+mod damping;
+pub(crate) mod law;
+mod normal;
+pub(crate) mod num;
+mod rolling;
+mod tangential;
 
 /// `2 sqrt(5/6)`, the prefactor of the Hertz-Mindlin damping coefficients (M-35).
 pub(crate) const TWO_SQRT_5_6: f64 = 1.825_741_858_350_553_8;
@@ -448,146 +470,36 @@ pub(crate) fn contact_force_pred(
     dt: f64,
     v_pred: DVec3,
 ) -> ContactForces {
-    let n = g.normal;
-    let delta = g.overlap;
-    let m = g.m_eff;
-
-    // Normal and tangential relative velocity, at the half step and predicted at the end.
-    let v_sep = g.v_rel.dot(n); // > 0 while separating
-    let vn = -v_sep; // approach speed d(delta)/dt
-    let v_t = g.v_rel - v_sep * n;
-    let vp_sep = v_pred.dot(n);
-    let vp_t = v_pred - vp_sep * n;
-
-    // Stiffnesses and damping coefficients. `sqrt(S m*)` is written `sqrt(S / s) sqrt(s m*)`
-    // with `s` the part that changes with the overlap, so one root per contact serves both.
-    let (fn_el, k_t, gamma_n, gamma_t) = match p.normal {
-        NormalModel::HertzMindlin => {
-            let sqrt_rd = (g.r_eff * delta).sqrt();
-            let s_n = 2.0 * p.e_star * sqrt_rd;
-            let s_t = 8.0 * p.g_star * sqrt_rd;
-            let c = -TWO_SQRT_5_6 * p.beta * (sqrt_rd * m).sqrt();
-            ((2.0 / 3.0) * s_n * delta, s_t, c * (2.0 * p.e_star).sqrt(), c * (8.0 * p.g_star).sqrt())
-        }
-        NormalModel::LinearSpringDashpot { kn_n_per_m, kt_n_per_m } => {
-            let c = -2.0 * p.beta * m.sqrt();
-            (kn_n_per_m * delta, kt_n_per_m, c * kn_n_per_m.sqrt(), c * kt_n_per_m.sqrt())
-        }
+    let c = law::LawInput {
+        overlap: g.overlap,
+        normal: g.normal,
+        r_eff: g.r_eff,
+        m_eff: g.m_eff,
+        radius_i: g.radius_i,
+        radius_j: g.radius_j,
+        v_rel: g.v_rel,
+        omega_i: g.omega_i,
+        omega_j: g.omega_j,
+        v_pred,
+        xi: h.xi,
+        rolling_torque: h.rolling_torque,
+        params: law::LawParams::of(p),
     };
-
-    // Normal force and its dissipation.
-    let mut f_n = fn_el + gamma_n * vn;
-    let power_normal_w = if p.clip_normal && f_n < 0.0 {
-        // The clip replaces the damping force gamma_n vn by -fn_el (vn < 0 here).
-        f_n = 0.0;
-        fn_el * vp_sep
-    } else {
-        gamma_n * v_sep * vp_sep
-    }
-    .max(0.0);
-
-    // Tangential history: rotate into the tangent plane, keeping the length.
-    let mut xi = h.xi;
-    let xi_n = xi.dot(n);
-    if xi_n != 0.0 {
-        let len2 = xi.length_squared();
-        xi -= xi_n * n;
-        let len2_t = xi.length_squared();
-        xi = if len2_t > 1e-24 * len2 { xi * (len2 / len2_t).sqrt() } else { DVec3::ZERO };
-    }
-    xi += v_t * dt;
-
-    // Trial tangential force and the Coulomb cap.
-    let mut f_t = -k_t * xi - gamma_t * v_t;
-    let cap = p.mu_s * f_n.abs();
-    let ft2 = f_t.length_squared();
-    let sliding = ft2 > cap * cap;
-    let power_tangential_w = if sliding {
-        f_t *= cap / ft2.sqrt();
-        xi = if k_t > 0.0 { f_t * (-1.0 / k_t) } else { DVec3::ZERO };
-        let at_half = (-f_t.dot(v_t)).max(0.0);
-        let vt2 = v_t.length_squared();
-        if vt2 > 1e-12 { at_half * v_t.dot(vp_t) / vt2 } else { at_half }
-    } else {
-        gamma_t * v_t.dot(vp_t)
-    }
-    .max(0.0);
-    h.xi = xi;
-
-    // Rolling friction (M-36).
-    let rolling_torque_i = match p.rolling {
-        RollingModel::None => DVec3::ZERO,
-        RollingModel::Edem => {
-            let w2 = g.omega_i.length_squared();
-            if w2 > ROLLING_OMEGA_EPS_RAD_S * ROLLING_OMEGA_EPS_RAD_S {
-                g.omega_i * (-p.mu_r * f_n.abs() * g.radius_i / w2.sqrt())
-            } else {
-                DVec3::ZERO
-            }
-        }
-        RollingModel::Liggghts => {
-            let w = g.omega_i - g.omega_j;
-            let w = w - w.dot(n) * n;
-            let w2 = w.length_squared();
-            if w2 > ROLLING_OMEGA_EPS_RAD_S * ROLLING_OMEGA_EPS_RAD_S {
-                w * (-p.mu_r * fn_el * g.r_eff / w2.sqrt())
-            } else {
-                DVec3::ZERO
-            }
-        }
-        RollingModel::Epsd2 => {
-            let w = g.omega_i - g.omega_j;
-            let w_t = w - w.dot(n) * n;
-            let k_r = k_t * g.r_eff * g.r_eff;
-            let mut m = h.rolling_torque + w_t * (k_r * dt);
-            let cap = p.mu_r * f_n.abs() * g.r_eff;
-            let mag2 = m.length_squared();
-            if mag2 > cap * cap {
-                m *= cap / mag2.sqrt();
-            }
-            h.rolling_torque = m;
-            -m
-        }
-    };
-    // EDEM type A gives each ball of the pair its own torque against its own spin, with no
-    // reaction: applying -tau_i to j instead (a reaction) can feed energy into a partner that
-    // spins faster in the same sense, which makes dense beds spin up without bound. LIGGGHTS'
-    // cdt torque is a couple: -tau_i acts on j (or on the wall).
-    let rolling_torque_j = match p.rolling {
-        RollingModel::Edem if g.radius_j.is_finite() => {
-            let w2 = g.omega_j.length_squared();
-            if w2 > ROLLING_OMEGA_EPS_RAD_S * ROLLING_OMEGA_EPS_RAD_S {
-                g.omega_j * (-p.mu_r * f_n.abs() * g.radius_j / w2.sqrt())
-            } else {
-                DVec3::ZERO
-            }
-        }
-        RollingModel::Edem | RollingModel::None => DVec3::ZERO,
-        RollingModel::Liggghts | RollingModel::Epsd2 => -rolling_torque_i,
-    };
-    let power_rolling_w = match p.rolling {
-        RollingModel::Edem => -(rolling_torque_i.dot(g.omega_i) + rolling_torque_j.dot(g.omega_j)),
-        _ => -rolling_torque_i.dot(g.omega_i - g.omega_j),
-    };
-
-    // Torques: tangential force at the contact point, plus the rolling torques.
-    let ft_x_n = f_t.cross(n);
-    let torque_i = (g.radius_i - 0.5 * delta) * ft_x_n + rolling_torque_i;
-    let torque_j =
-        if g.radius_j.is_finite() { (g.radius_j - 0.5 * delta) * ft_x_n + rolling_torque_j } else { rolling_torque_j };
-
+    let o = law::evaluate(&c, law::LawKind::of(p), dt);
+    h.xi = o.xi;
+    h.rolling_torque = o.rolling_torque;
     ContactForces {
-        force_i: f_n * n + f_t,
-        torque_i,
-        torque_j,
-        rolling_torque_i,
-        rolling_torque_j,
-        fn_elastic: fn_el,
-        fn_total: f_n,
-        sliding,
-        power_normal_w,
-        power_tangential_w,
-        power_rolling_w,
+        force_i: o.force_i,
+        torque_i: o.torque_i,
+        torque_j: o.torque_j,
+        rolling_torque_i: o.rolling_torque_i,
+        rolling_torque_j: o.rolling_torque_j,
+        fn_elastic: o.fn_elastic,
+        fn_total: o.fn_total,
+        sliding: o.sliding,
+        power_normal_w: o.power_normal_w,
+        power_tangential_w: o.power_tangential_w,
+        power_rolling_w: o.power_rolling_w,
     }
 }
 
