@@ -53,6 +53,7 @@ pub mod mill;
 pub mod neighbor;
 pub mod ore_mill;
 pub mod progeny;
+pub mod reference;
 pub mod scene;
 pub mod spectrum;
 pub mod strength;

@@ -12,7 +12,7 @@ use comminute_dem::contact::RollingModel;
 use comminute_dem::events::CollisionKind;
 use comminute_dem::mesh::TriMesh;
 use comminute_dem::mill::{BallSize, Liner, MillCheckpoint, MillResult, MillSpec, run_mill_from, validate_ball_sizes};
-use comminute_dem::spectrum::liggghts_reference;
+use comminute_dem::reference::liggghts_reference;
 use serde_json::json;
 
 use crate::Global;
