@@ -2,8 +2,8 @@
 //!
 //! A time step of a few hundred balls takes tens of microseconds, so handing work to sleeping
 //! threads every step (a thread pool's `join`) costs about as much as the work itself. Here the
-//! workers spin on an epoch counter between the force evaluations of a run (the sequential parts
-//! of a step are short), and go to sleep on a condition variable only after
+//! workers spin on the team's state word between the force evaluations of a run (the sequential
+//! parts of a step are short), and go to sleep on a condition variable only after
 //! [`SPIN_BEFORE_SLEEP`] without work, e.g. between two `World::run` calls.
 //!
 //! [`Team::broadcast`] runs one closure on the calling thread and on every worker and returns
@@ -12,6 +12,19 @@
 //! and contacts from step to step (they stay in its core's cache: at a few hundred balls,
 //! moving them between cores costs more than the work), and is run exactly once, writing only
 //! itself, so that results never depend on the number of threads.
+//!
+//! # When the team runs alone
+//!
+//! A second thread pays only when it is on a core of its own at the moments of the hand-over:
+//! on a machine whose other cores are taken by other processes, a descheduled worker holds up
+//! the step it has joined for a whole time slice of the scheduler (milliseconds, a hundred
+//! steps), and on a small world the hand-over costs as much as the work it shares. Neither is
+//! known in advance, and both change from minute to minute, so [`phases`] measures: it runs the
+//! calls in windows of a few milliseconds, now on the whole team, now on the calling thread
+//! alone (the workers then go to sleep and leave their cores to others), compares the wall
+//! time per call of the two (the sequential parts between the calls included), and keeps to
+//! the faster, probing the other again from time to time ([`Policy`]). The outcome is the same
+//! either way (each item is run once, on its own).
 
 use std::cell::UnsafeCell;
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -30,14 +43,34 @@ const SPIN_FOR_DONE: Duration = Duration::from_micros(100);
 type Task = dyn Fn(usize) + Sync;
 
 /// [`Shared::state`]: the current broadcast takes joiners.
-const OPEN: usize = 1 << (usize::BITS - 1);
+const OPEN: u64 = 1 << 63;
+/// [`Shared::state`]: the bits of the number of workers inside the current broadcast.
+const COUNT: u64 = (1 << GEN_SHIFT) - 1;
+/// [`Shared::state`]: where the broadcast's number starts.
+const GEN_SHIFT: u32 = 16;
+/// [`Shared::state`]: the bits of the broadcast's number (47 bits: never wraps).
+const GEN: u64 = !OPEN & !COUNT;
+
+/// The number of the broadcast a state word belongs to.
+#[inline]
+fn generation(state: u64) -> u64 {
+    (state & GEN) >> GEN_SHIFT
+}
+
+/// Whether a worker that last joined broadcast `joined` may join the broadcast of `state`: it
+/// is open, and another one. (The broadcast's number is in the word a joiner changes, so that
+/// a worker late by a whole broadcast cannot take the next one for the one it saw, nor join any
+/// broadcast twice.)
+#[inline]
+fn joinable(state: u64, joined: u64) -> bool {
+    state & OPEN != 0 && generation(state) != joined
+}
 
 struct Shared {
-    /// Bumped once per broadcast.
-    epoch: AtomicU64,
-    /// [`OPEN`] while workers may join the current broadcast, plus the number of workers
-    /// running its task.
-    state: AtomicUsize,
+    /// The current broadcast's number, [`OPEN`] while workers may join it, and the number of
+    /// workers running its task, in one word: a worker joins with one compare-and-swap that
+    /// checks all three.
+    state: AtomicU64,
     /// A worker's task panicked.
     panicked: AtomicBool,
     exit: AtomicBool,
@@ -48,6 +81,10 @@ struct Shared {
     lock: Mutex<()>,
     wake: Condvar,
     finished: Condvar,
+    /// Tests: workers pause between seeing an open broadcast and joining it, as a worker
+    /// descheduled there would.
+    #[cfg(test)]
+    late: AtomicBool,
     /// The task of the current broadcast; written by the broadcaster before it opens the
     /// broadcast, read by the workers that joined it, valid until the broadcast is closed and
     /// they have all left.
@@ -64,7 +101,8 @@ unsafe impl Send for Shared {}
 pub(crate) struct Team {
     shared: Arc<Shared>,
     handles: Vec<JoinHandle<()>>,
-    /// The item slots of [`phases`], kept from call to call (no allocation per step).
+    /// The item slots of [`phases`], kept from call to call (no allocation per step), and the
+    /// choice between the whole team and the caller alone.
     claims: Mutex<Claims>,
 }
 
@@ -77,6 +115,7 @@ struct Claims {
     a: Vec<Padded<Slot>>,
     b: Vec<Padded<Slot>>,
     arrived: Vec<Padded<AtomicU64>>,
+    policy: Policy,
 }
 
 impl Claims {
@@ -93,8 +132,7 @@ impl Team {
     /// A team of `threads` threads in all: `threads - 1` workers are spawned.
     pub(crate) fn new(threads: usize) -> std::io::Result<Self> {
         let shared = Arc::new(Shared {
-            epoch: AtomicU64::new(0),
-            state: AtomicUsize::new(0),
+            state: AtomicU64::new(0),
             panicked: AtomicBool::new(false),
             exit: AtomicBool::new(false),
             sleeping: AtomicUsize::new(0),
@@ -102,6 +140,8 @@ impl Team {
             lock: Mutex::new(()),
             wake: Condvar::new(),
             finished: Condvar::new(),
+            #[cfg(test)]
+            late: AtomicBool::new(false),
             task: UnsafeCell::new(None),
         });
         let mut team = Team { shared, handles: Vec::new(), claims: Mutex::new(Claims::default()) };
@@ -128,14 +168,19 @@ impl Team {
             task(0);
             return;
         }
+        // Only this thread writes the state while no broadcast is open (workers join only an
+        // open one), so the last state's number is the last broadcast's.
+        let last = s.state.load(Ordering::Acquire);
+        debug_assert_eq!(last & (OPEN | COUNT), 0, "a broadcast inside a broadcast");
+        let next = ((generation(last) + 1) << GEN_SHIFT) & GEN;
         // SAFETY: no worker is inside a broadcast (the last one was closed and all its workers
         // left), so none reads `task` now; the reference outlives this broadcast.
         unsafe {
             let erased: &'static Task = std::mem::transmute::<&(dyn Fn(usize) + Sync + '_), &'static Task>(task);
             *s.task.get() = Some(erased as *const Task);
         }
-        s.state.store(OPEN, Ordering::SeqCst);
-        s.epoch.fetch_add(1, Ordering::SeqCst);
+        // Open (a new number, nobody inside): the release publishes the task to the joiners.
+        s.state.store(next | OPEN, Ordering::SeqCst);
         if s.sleeping.load(Ordering::SeqCst) > 0 {
             let _g = s.lock.lock().unwrap_or_else(|e| e.into_inner());
             s.wake.notify_all();
@@ -145,13 +190,13 @@ impl Team {
         s.state.fetch_and(!OPEN, Ordering::SeqCst);
         let mut spins = 0u32;
         let mut since: Option<Instant> = None;
-        while s.state.load(Ordering::Acquire) != 0 {
+        while s.state.load(Ordering::Acquire) & COUNT != 0 {
             spins = spins.wrapping_add(1);
             if spins.is_multiple_of(128) && since.get_or_insert_with(Instant::now).elapsed() > SPIN_FOR_DONE {
                 // A worker is late (descheduled on a busy machine): sleep until it is done.
                 let mut g = s.lock.lock().unwrap_or_else(|e| e.into_inner());
                 s.waiting.store(true, Ordering::SeqCst);
-                while s.state.load(Ordering::SeqCst) != 0 {
+                while s.state.load(Ordering::SeqCst) & COUNT != 0 {
                     g = s.finished.wait(g).unwrap_or_else(|e| e.into_inner());
                 }
                 s.waiting.store(false, Ordering::SeqCst);
@@ -192,17 +237,13 @@ impl std::fmt::Debug for Team {
 }
 
 fn worker(s: &Shared, who: usize) {
-    // The epoch at the team's creation: a broadcast may come before this thread runs.
-    let mut seen = 0;
+    // The number of the broadcast this thread last joined (none yet: broadcasts start at 1).
+    let mut joined = 0;
     loop {
         let mut idle_since: Option<Instant> = None;
         let mut spins = 0u32;
-        loop {
-            let e = s.epoch.load(Ordering::Acquire);
-            if e != seen {
-                seen = e;
-                break;
-            }
+        let mut st = s.state.load(Ordering::Acquire);
+        while !joinable(st, joined) {
             if s.exit.load(Ordering::Relaxed) {
                 return;
             }
@@ -212,7 +253,7 @@ fn worker(s: &Shared, who: usize) {
                 if t0.elapsed() > SPIN_BEFORE_SLEEP {
                     let mut g = s.lock.lock().unwrap_or_else(|e| e.into_inner());
                     s.sleeping.fetch_add(1, Ordering::SeqCst);
-                    while s.epoch.load(Ordering::SeqCst) == seen && !s.exit.load(Ordering::SeqCst) {
+                    while !joinable(s.state.load(Ordering::SeqCst), joined) && !s.exit.load(Ordering::SeqCst) {
                         g = s.wake.wait(g).unwrap_or_else(|e| e.into_inner());
                     }
                     s.sleeping.fetch_sub(1, Ordering::SeqCst);
@@ -220,14 +261,20 @@ fn worker(s: &Shared, who: usize) {
                 }
             }
             std::hint::spin_loop();
+            st = s.state.load(Ordering::Acquire);
         }
         if s.exit.load(Ordering::Relaxed) {
             return;
         }
-        // Join the broadcast if it is still open.
-        let mut st = s.state.load(Ordering::Acquire);
-        let joined = loop {
-            if st & OPEN == 0 {
+        // Join: the word must still be the open broadcast we saw, with its count; another
+        // worker joining or leaving changes the count (then try again), the broadcaster
+        // closing it or opening the next changes the rest.
+        #[cfg(test)]
+        if s.late.load(Ordering::Relaxed) && generation(st).is_multiple_of(2) {
+            std::thread::sleep(Duration::from_micros(30));
+        }
+        let entered = loop {
+            if !joinable(st, joined) {
                 break false;
             }
             match s.state.compare_exchange_weak(st, st + 1, Ordering::AcqRel, Ordering::Acquire) {
@@ -235,9 +282,10 @@ fn worker(s: &Shared, who: usize) {
                 Err(now) => st = now,
             }
         };
-        if !joined {
+        if !entered {
             continue;
         }
+        joined = generation(st);
         // SAFETY: the broadcaster stored the task before opening the broadcast we joined, and
         // keeps it alive until we have left below.
         let task = unsafe { (*s.task.get()).map(|p| &*p) };
@@ -246,7 +294,7 @@ fn worker(s: &Shared, who: usize) {
         {
             s.panicked.store(true, Ordering::Relaxed);
         }
-        if s.state.fetch_sub(1, Ordering::SeqCst) == 1 && s.waiting.load(Ordering::SeqCst) {
+        if s.state.fetch_sub(1, Ordering::SeqCst) & COUNT == 1 && s.waiting.load(Ordering::SeqCst) {
             let _g = s.lock.lock().unwrap_or_else(|e| e.into_inner());
             s.finished.notify_all();
         }
@@ -439,6 +487,171 @@ impl<A: Sync> Finished<'_, A> {
     }
 }
 
+/// A window of calls of [`phases`] lasts at least this long, so that its wall time per call
+/// averages over the steps' sequential parts and the scheduler's short interruptions.
+const WINDOW: Duration = Duration::from_millis(4);
+
+/// And at least this many calls.
+const WINDOW_CALLS: u32 = 4;
+
+/// The team is kept only when its windows cost at most this fraction of the caller's alone
+/// (a second core that gains less is better left to the machine's other work).
+const TEAM_GAIN: f64 = 0.95;
+
+/// Windows in the faster way after a probe of the slower; doubled (up to [`MAX_RUN`]) each time
+/// a probe confirms the choice, so that a settled choice costs a probe in some tens of windows.
+const MIN_RUN: u32 = 4;
+
+/// The longest run between two probes (about half a second at [`WINDOW`]).
+const MAX_RUN: u32 = 128;
+
+/// A run ends early, with a probe of the other way, when its way costs this many times the
+/// other's (a machine whose other work has come or gone); below, its windows' noise (a
+/// scheduler's interruption doubles a window's cost) is not taken for a change.
+const EARLY_PROBE: f64 = 1.5;
+
+/// A pause between two calls longer than this, and than the call before it, is the world
+/// idle between two runs, not a part of the step: the window is dropped. (A busy machine's
+/// scheduler deschedules a thread for some milliseconds: such pauses belong to the cost.)
+const IDLE: Duration = Duration::from_millis(20);
+
+/// How the calls of [`phases`] on a team are run: on the whole team, or on the calling thread
+/// alone, chosen by measurement (see the module documentation).
+///
+/// The calls come in windows of at least [`WINDOW`] and [`WINDOW_CALLS`] calls, each in one
+/// way; a window's cost is its wall time (from its first call's start to the start of the call
+/// after its last) over its calls. The first two windows measure both ways; then the faster one
+/// (the team only if it costs at most [`TEAM_GAIN`] of the other) runs for `run` windows, then
+/// one window probes the other way, and the choice is made again from the latest costs of both
+/// (each the median of its last three windows: one window interrupted by the scheduler does
+/// not decide). A run ends early, with a probe, when its own windows make it [`EARLY_PROBE`]
+/// times as costly as the other way. A window with a pause of [`IDLE`] between two calls is
+/// dropped.
+#[derive(Debug, Clone)]
+struct Policy {
+    /// The way of the current window: `true` the caller alone.
+    solo: bool,
+    /// The current window's start and calls.
+    window: Option<(Instant, u32)>,
+    /// The last call's start and end.
+    last: Option<(Instant, Instant)>,
+    /// Latest costs (s per call) of the team's windows and of the caller's alone, the last
+    /// three of each, the latest first.
+    cost: [[Option<f64>; 3]; 2],
+    /// Windows left in the current way before the next probe.
+    left: u32,
+    /// The length of the current run.
+    run: u32,
+    /// The current window is a probe of the way not chosen.
+    probing: bool,
+    /// Always this way, not measured: the team in this crate's unit tests (which test the
+    /// team's hand-over whatever the machine) and with the environment variable
+    /// `COMMINUTE_DEM_TEAM=always` (for measuring the team itself).
+    fixed: Option<bool>,
+}
+
+impl Default for Policy {
+    fn default() -> Self {
+        // First window: the team; then a probe of the caller alone; then the choice.
+        Self {
+            solo: false,
+            window: None,
+            last: None,
+            cost: [[None; 3]; 2],
+            left: 1,
+            run: MIN_RUN,
+            probing: false,
+            fixed: (cfg!(test) || std::env::var_os("COMMINUTE_DEM_TEAM").is_some_and(|v| v == "always"))
+                .then_some(false),
+        }
+    }
+}
+
+impl Policy {
+    /// The cost of a way: the median of its latest three windows (the mean of two, the one),
+    /// `None` before its first window.
+    fn estimate(&self, solo: bool) -> Option<f64> {
+        match self.cost[usize::from(solo)] {
+            [Some(a), Some(b), Some(c)] => Some(a.max(b).min(a.min(b).max(c))),
+            [Some(a), Some(b), None] => Some(0.5 * (a + b)),
+            [Some(a), ..] => Some(a),
+            _ => None,
+        }
+    }
+
+    /// Whether the faster way by the latest costs is the caller alone (the team only when it
+    /// gains [`TEAM_GAIN`]; the team while either is unmeasured).
+    fn faster_is_solo(&self) -> bool {
+        match (self.estimate(false), self.estimate(true)) {
+            (Some(team), Some(solo)) => team > TEAM_GAIN * solo,
+            _ => false,
+        }
+    }
+
+    /// Whether the current way costs [`EARLY_PROBE`] times the other.
+    fn clearly_slower(&self) -> bool {
+        match (self.estimate(self.solo), self.estimate(!self.solo)) {
+            (Some(this), Some(other)) => this > EARLY_PROBE * other,
+            _ => false,
+        }
+    }
+
+    /// Records a finished window of the current way costing `per_call` seconds per call and
+    /// chooses the way of the next.
+    fn finish_window(&mut self, per_call: f64) {
+        let c = &mut self.cost[usize::from(self.solo)];
+        *c = [Some(per_call), c[0], c[1]];
+        self.left = self.left.saturating_sub(1);
+        if self.left > 0 && (self.probing || !self.clearly_slower()) {
+            return;
+        }
+        // The run is over, or its way has become clearly the slower (the machine has
+        // changed): probe the other way now.
+        if self.probing {
+            // A probe decides; one that confirms the choice lets it run longer.
+            let best = self.faster_is_solo();
+            let confirmed = best != self.solo;
+            self.run = if confirmed { (self.run * 2).min(MAX_RUN) } else { MIN_RUN };
+            self.solo = best;
+            self.probing = false;
+            self.left = self.run;
+        } else {
+            // The end of a run: probe the other way.
+            self.solo = !self.solo;
+            self.probing = true;
+            self.left = 1;
+        }
+    }
+
+    /// Whether the call starting at `now` runs on the caller alone.
+    fn start(&mut self, now: Instant) -> bool {
+        if let Some(fixed) = self.fixed {
+            return fixed;
+        }
+        if let Some((start, end)) = self.last
+            && now.saturating_duration_since(end) > (end - start).max(IDLE)
+        {
+            // The world was idle between these calls: the window measures nothing.
+            self.window = None;
+        }
+        match &mut self.window {
+            Some((t0, calls)) if *calls >= WINDOW_CALLS && now.saturating_duration_since(*t0) >= WINDOW => {
+                let per_call = now.saturating_duration_since(*t0).as_secs_f64() / f64::from(*calls);
+                self.finish_window(per_call);
+                self.window = Some((now, 1));
+            }
+            Some((_, calls)) => *calls += 1,
+            None => self.window = Some((now, 1)),
+        }
+        self.solo
+    }
+
+    /// The call that started at `start` ended at `end`.
+    fn end(&mut self, start: Instant, end: Instant) {
+        self.last = Some((start, end));
+    }
+}
+
 /// Runs `first` on every item of `a` and `second` on every item of `b`; an item of `b` reads
 /// the items of `a` it needs through [`Finished::get`], which waits for them (there is no
 /// barrier between the phases: a thread goes on with its share of `b` while others finish their
@@ -458,17 +671,26 @@ pub(crate) fn phases<A: Send + Sync, B: Send>(
     b_owner: &(dyn Fn(usize) -> usize + Sync),
     second: &(dyn Fn(&mut B, &Finished<'_, A>) + Sync),
 ) {
-    let Some(team) = team.filter(|t| t.threads() > 1) else {
+    let alone = |a: &mut [A], b: &mut [B]| {
         a.iter_mut().for_each(first);
         let done = Finished { inner: FinishedInner::Done(a) };
         b.iter_mut().for_each(|x| second(x, &done));
+    };
+    let Some(team) = team.filter(|t| t.threads() > 1) else {
+        alone(a, b);
         return;
     };
     // If a panic in an earlier call poisoned the lock, the slots are still good: a new call
     // number frees them all, and no thread is still inside that call.
     let mut claims = team.claims.lock().unwrap_or_else(|e| e.into_inner());
+    let started = Instant::now();
+    if claims.policy.start(started) {
+        alone(a, b);
+        claims.policy.end(started, Instant::now());
+        return;
+    }
     claims.call += 1;
-    let Claims { call, a: slots_a, b: slots_b, arrived } = &mut *claims;
+    let Claims { call, a: slots_a, b: slots_b, arrived, policy } = &mut *claims;
     let (pa, pb) =
         (Phase::new(Claims::slots(slots_a, a.len()), *call), Phase::new(Claims::slots(slots_b, b.len()), *call));
     let arrived = Claims::slots(arrived, team.threads());
@@ -487,6 +709,7 @@ pub(crate) fn phases<A: Send + Sync, B: Send>(
         pa.finish(&mut run_a);
         pb.finish(&mut run_b);
     });
+    policy.end(started, Instant::now());
 }
 
 /// Runs `f` on every item of `items`, on the team's threads, item `k` preferably on thread
@@ -526,6 +749,117 @@ mod tests {
             assert!((1..=3).contains(&c), "round {round}: the task ran {c} times on 3 threads");
             assert_eq!(inside.load(Ordering::SeqCst), 0);
         }
+    }
+
+    /// Workers that see a broadcast open and are late to join it (as if descheduled there)
+    /// join it, or the next one, at most once each: never the same broadcast twice, nor the
+    /// next one taken for the one they saw.
+    #[test]
+    fn a_late_worker_joins_each_broadcast_at_most_once() {
+        let team = Team::new(3).unwrap();
+        team.shared.late.store(true, Ordering::Relaxed);
+        let mut joined = 0;
+        for round in 0..3000u64 {
+            let runs: [AtomicUsize; 3] = Default::default();
+            team.broadcast(&|who| {
+                runs[who].fetch_add(1, Ordering::SeqCst);
+                if who == 0 && round % 3 == 0 {
+                    // The caller lingers: the late workers may still find it open.
+                    std::thread::sleep(Duration::from_micros(40));
+                }
+            });
+            let runs = runs.map(|r| r.into_inner());
+            assert_eq!(runs[0], 1, "round {round}: {runs:?}");
+            assert!(runs.iter().all(|&r| r <= 1), "round {round}: a thread ran the task twice: {runs:?}");
+            joined += runs[1] + runs[2];
+        }
+        // The workers did join (late or not), so the pause was exercised.
+        assert!(joined > 100, "{joined} joins");
+    }
+
+    /// The windows of the policy: with the team at half the cost of the caller alone, the team
+    /// runs, with a probe of the caller alone after runs doubling from 8 to 128 windows; when the
+    /// team becomes the slower (a busy machine), the caller alone takes over within two windows.
+    #[test]
+    fn the_policy_keeps_the_faster_way_and_probes_the_other() {
+        let mut p = Policy { fixed: None, ..Policy::default() };
+        let mut solo_at = Vec::new();
+        for w in 0..1000 {
+            if p.solo {
+                solo_at.push(w);
+            }
+            p.finish_window(if p.solo { 2.0 } else { 1.0 });
+        }
+        assert_eq!(solo_at, [1, 10, 27, 60, 125, 254, 383, 512, 641, 770, 899]);
+        // Now the team costs four times the caller alone (twice what it was).
+        let mut ways = Vec::new();
+        for _ in 0..300 {
+            ways.push(p.solo);
+            p.finish_window(if p.solo { 1.0 } else { 4.0 });
+        }
+        let first_solo = ways.iter().position(|&s| s).unwrap();
+        assert!(first_solo <= 2, "{ways:?}");
+        let team_after = ways[first_solo..].iter().filter(|&&s| !s).count();
+        assert!((3..=8).contains(&team_after), "{team_after} probes of the team in 300 windows: {ways:?}");
+        // Equal costs: the caller alone (the team must gain 5 %).
+        let mut p = Policy { fixed: None, ..Policy::default() };
+        let mut solo = 0;
+        for _ in 0..200 {
+            solo += usize::from(p.solo);
+            p.finish_window(1.0);
+        }
+        assert!(solo > 190, "{solo} of 200 windows alone");
+    }
+
+    /// A window closes at its first call after [`WINDOW`] and [`WINDOW_CALLS`] calls, costing
+    /// its time over its calls; a pause between two calls drops it.
+    #[test]
+    fn policy_windows_span_calls_and_skip_pauses() {
+        let mut p = Policy { fixed: None, ..Policy::default() };
+        let t0 = Instant::now();
+        let ms = |n: u64| t0 + Duration::from_millis(n);
+        // Calls of 0.1 ms every 1 ms: the window of the calls at 0 to 3 ms closes at the call
+        // at 4 ms, which starts the next (a probe of the caller alone).
+        for k in 0..4 {
+            assert!(!p.start(ms(k)));
+            p.end(ms(k), ms(k) + Duration::from_micros(100));
+        }
+        assert_eq!(p.cost[0][0], None);
+        assert!(p.start(ms(4)), "the second window probes the caller alone");
+        assert_eq!(p.cost[0][0], Some(1e-3));
+        p.end(ms(4), ms(4) + Duration::from_micros(100));
+        // A pause of 30 ms: the window started at 4 ms is dropped (kept, it would close at the
+        // call at 37 ms, at 8.25 ms a call), a new one starts at 34 ms.
+        for k in 34..38 {
+            assert!(p.start(ms(k)));
+            p.end(ms(k), ms(k) + Duration::from_micros(100));
+        }
+        assert_eq!(p.cost[1][0], None, "the window across the pause was dropped");
+        p.start(ms(38));
+        assert_eq!(p.cost[1][0], Some(1e-3), "the window after the pause counts");
+    }
+
+    /// Phases give the same items, each run once, whichever way the policy takes (here both,
+    /// in turn, on a team of 2).
+    #[test]
+    fn phases_under_the_policy_run_every_item_once() {
+        let team = Team::new(2).unwrap();
+        team.claims.lock().unwrap().policy.fixed = None;
+        let mut ways = [0usize; 2];
+        let mut round = 0;
+        while round < 4000 || ways.iter().any(|&w| w < 100) {
+            assert!(round < 2_000_000, "one way only: {ways:?}");
+            round += 1;
+            let mut a: Vec<(usize, u32)> = (0..9).map(|k| (k, 0)).collect();
+            let mut b = vec![0u64; 2];
+            phases(Some(&team), &mut a, &|k| k % 2, &|x| x.1 += 1, &mut b, &|k| k, &|y, all_a| {
+                *y = (0..all_a.len()).map(|k| all_a.get(k).0 as u64 * u64::from(all_a.get(k).1)).sum()
+            });
+            assert!(a.iter().all(|x| x.1 == 1), "round {round}: {a:?}");
+            assert_eq!(b, [36, 36]);
+            ways[usize::from(team.claims.lock().unwrap().policy.solo)] += 1;
+        }
+        assert!(ways[0] > 0 && ways[1] > 0, "both ways taken: {ways:?}");
     }
 
     #[test]
