@@ -31,8 +31,81 @@ use std::sync::{Arc, Mutex};
 
 use nalgebra034::DMatrix;
 
+use serde::Serialize;
+
 use crate::error::{MechError, Result};
-use crate::model::{BatchResult, MechanisticModel, SolverStats, mat_vec};
+
+/// Statistics of one time integration.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SolverStats {
+    /// Right-hand-side evaluations.
+    pub evaluations: u64,
+    /// Accepted steps.
+    pub accepted_steps: u64,
+    /// Rejected steps.
+    pub rejected_steps: u64,
+}
+
+/// The result of a batch simulation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BatchResult {
+    /// Output times (s).
+    pub times_s: Vec<f64>,
+    /// Mass fraction retained in each class (sink last) at each output time.
+    pub retained: Vec<Vec<f64>>,
+    /// Integration statistics.
+    pub stats: SolverStats,
+}
+
+/// The tolerances and the largest step of an integration.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StepControl {
+    /// Absolute tolerance (mass fractions).
+    pub(crate) atol: f64,
+    /// Relative tolerance.
+    pub(crate) rtol: f64,
+    /// Largest time step (s).
+    pub(crate) max_step_s: f64,
+}
+
+/// `out = A x` for a row-major square matrix `a`.
+pub(crate) fn mat_vec(a: &[f64], x: &[f64], out: &mut [f64]) {
+    let k = x.len();
+    for (o, row) in out.iter_mut().zip(a.chunks_exact(k)) {
+        *o = row.iter().zip(x).map(|(p, q)| p * q).sum();
+    }
+}
+
+/// What the integrator needs of a model (the mechanistic model implements it): its classes and
+/// their state layout, the linear part `L_i` and the virgin CDF `F_i(0)` of each class, the
+/// breakage terms and the cache of the stage matrices. The integrator knows the model only
+/// through this, so that the model's module depends on this one and not the other way round.
+pub(crate) trait StageSystem {
+    /// Number of size classes (the sink included).
+    fn n(&self) -> usize;
+    /// Offset of each breakable class's block in the state vector.
+    fn offsets(&self) -> &[usize];
+    /// Length of class `i`'s block.
+    fn class_len(&self, i: usize) -> usize;
+    /// `L_i` of class `i`, row-major.
+    fn linear_operator(&self, i: usize) -> &[f64];
+    /// Virgin CDF of class `i` on its grid.
+    fn virgin_cdf(&self, i: usize) -> &[f64];
+    /// Retained mass fractions of the state `y`.
+    fn retained(&self, y: &[f64]) -> Vec<f64>;
+    /// The t10 interpolation weights of every bin of every class from the state `y`.
+    fn t10_columns(&self, y: &[f64], first: usize, cols: &mut [Vec<(usize, f64)>]);
+    /// Right-hand side at `y` with given breakage-function columns.
+    fn rhs_with(&self, y: &[f64], cols: &[Vec<(usize, f64)>], dy: &mut [f64], h: &mut [f64], first: usize);
+    /// Breakage of class `i` added to the arrivals `h`; returns the self-appearance rate.
+    fn breakage_of(&self, i: usize, phi: &[f64], cols: &[(usize, f64)], h: &mut [f64]) -> f64;
+    /// The vector `s` with `s . phi` = the self-appearance rate of class `i`.
+    fn self_appearance_vector(&self, i: usize, cols: &[(usize, f64)], s: &mut [f64]);
+    /// Tolerances and largest step.
+    fn step_control(&self) -> StepControl;
+    /// The stage matrices of each step size, shared by every simulation of the model.
+    fn level_cache(&self) -> &LevelCache;
+}
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
 /// `d = gamma / 2 = 1 - 1/sqrt 2`.
@@ -49,7 +122,7 @@ pub(crate) struct Level {
     u: Vec<Vec<f64>>,
 }
 
-fn build_level(model: &MechanisticModel, dt: f64) -> Result<Level> {
+fn build_level<S: StageSystem + ?Sized>(model: &S, dt: f64) -> Result<Level> {
     let nb = model.n() - 1;
     let mut p = vec![Vec::new(); nb];
     let mut u = vec![Vec::new(); nb];
@@ -84,8 +157,8 @@ struct Work {
 /// Solves the implicit stage `z = r + d dt f(z)` class by class (coarse to fine), with the
 /// breakage columns in `w.cols`; writes `z` and `f(z)`.
 #[allow(clippy::too_many_arguments)]
-fn stage(
-    model: &MechanisticModel,
+fn stage<S: StageSystem + ?Sized>(
+    model: &S,
     lvl: &Level,
     dt: f64,
     first: usize,
@@ -139,7 +212,7 @@ pub(crate) struct LevelCache {
 }
 
 impl LevelCache {
-    fn get(&self, model: &MechanisticModel, m: i32) -> Result<Arc<Level>> {
+    fn get<S: StageSystem + ?Sized>(&self, model: &S, m: i32) -> Result<Arc<Level>> {
         if let Some(l) = self.levels.lock().map_err(|_| poisoned())?.get(&m) {
             return Ok(l.clone());
         }
@@ -166,10 +239,15 @@ pub(crate) const MAX_STEPS: u64 = 100_000;
 /// Steps are powers of two seconds, so that the stage matrices are shared by all simulations;
 /// the last steps before an output time are the binary expansion of what is left (down to
 /// 2^-24 s; a remainder below that is skipped).
-pub(crate) fn integrate(model: &MechanisticModel, y0: Vec<f64>, first: usize, times_s: &[f64]) -> Result<BatchResult> {
+pub(crate) fn integrate<S: StageSystem + ?Sized>(
+    model: &S,
+    y0: Vec<f64>,
+    first: usize,
+    times_s: &[f64],
+) -> Result<BatchResult> {
     let n = model.n();
     let len = y0.len();
-    let disc = model.options().discretisation;
+    let disc = model.step_control();
     let cache = model.level_cache();
     let mut w = Work { cols: vec![Vec::new(); n - 1], h: vec![0.0; n], a: vec![0.0; len], s: vec![0.0; len] };
     let mut stats = SolverStats::default();

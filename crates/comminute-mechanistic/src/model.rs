@@ -64,6 +64,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::capture::{BedCompression, capture};
 use crate::error::Result;
+pub use crate::integrator::{BatchResult, SolverStats};
+use crate::integrator::{LevelCache, StageSystem, StepControl, mat_vec};
 use crate::spectrum::CollisionEnvironment;
 
 /// Numerical parameters of the model.
@@ -168,14 +170,6 @@ impl Default for ModelOptions {
             kappa: None,
             king_alpha: None,
         }
-    }
-}
-
-/// `out = A x` for a row-major square matrix `a`.
-pub(crate) fn mat_vec(a: &[f64], x: &[f64], out: &mut [f64]) {
-    let k = x.len();
-    for (o, row) in out.iter_mut().zip(a.chunks_exact(k)) {
-        *o = row.iter().zip(x).map(|(p, q)| p * q).sum();
     }
 }
 
@@ -376,29 +370,7 @@ pub struct MechanisticModel {
     holdup_kg: f64,
     options: ModelOptions,
     material_name: String,
-    levels: std::sync::Arc<crate::integrator::LevelCache>,
-}
-
-/// Statistics of one time integration.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
-pub struct SolverStats {
-    /// Right-hand-side evaluations.
-    pub evaluations: u64,
-    /// Accepted steps.
-    pub accepted_steps: u64,
-    /// Rejected steps.
-    pub rejected_steps: u64,
-}
-
-/// The result of a batch simulation.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct BatchResult {
-    /// Output times (s).
-    pub times_s: Vec<f64>,
-    /// Mass fraction retained in each class (sink last) at each output time.
-    pub retained: Vec<Vec<f64>>,
-    /// Integration statistics.
-    pub stats: SolverStats,
+    levels: std::sync::Arc<LevelCache>,
 }
 
 impl MechanisticModel {
@@ -664,27 +636,6 @@ impl MechanisticModel {
         self.rhs_with(y, &cols, dy, h, first);
     }
 
-    /// Right-hand side at `y` with given breakage-function columns.
-    pub(crate) fn rhs_with(&self, y: &[f64], cols: &[Vec<(usize, f64)>], dy: &mut [f64], h: &mut [f64], first: usize) {
-        dy.fill(0.0);
-        h.fill(0.0);
-        let n = self.n;
-        for i in first..n - 1 {
-            let c = &self.classes[i];
-            let kk = c.grid.len();
-            let off = self.offsets[i];
-            let phi = &y[off..off + kk];
-            let out = &mut dy[off..off + kk];
-            mat_vec(&c.q, phi, out);
-            let own = self.breakage_of(i, phi, &cols[i], h);
-            h[i] += own;
-            for (g, &f) in c.f0.iter().enumerate() {
-                out[g] += h[i] * f;
-            }
-        }
-        dy[self.state_len - 1] = h[n - 1];
-    }
-
     /// Rate of change of the retained mass fractions (1/s) at `t = 0` for a feed of virgin
     /// particles (`feed` retained mass fractions, sink last).
     pub fn initial_rates(&self, feed: &[f64]) -> Result<Vec<f64>> {
@@ -715,41 +666,70 @@ impl MechanisticModel {
         let y0 = self.initial_state(feed);
         crate::integrator::integrate(self, y0, first, times_s)
     }
+}
 
-    pub(crate) fn level_cache(&self) -> &crate::integrator::LevelCache {
+/// The model as the integrator sees it ([`crate::integrator`]).
+impl StageSystem for MechanisticModel {
+    /// Right-hand side at `y` with given breakage-function columns.
+    fn rhs_with(&self, y: &[f64], cols: &[Vec<(usize, f64)>], dy: &mut [f64], h: &mut [f64], first: usize) {
+        dy.fill(0.0);
+        h.fill(0.0);
+        let n = self.n;
+        for i in first..n - 1 {
+            let c = &self.classes[i];
+            let kk = c.grid.len();
+            let off = self.offsets[i];
+            let phi = &y[off..off + kk];
+            let out = &mut dy[off..off + kk];
+            mat_vec(&c.q, phi, out);
+            let own = self.breakage_of(i, phi, &cols[i], h);
+            h[i] += own;
+            for (g, &f) in c.f0.iter().enumerate() {
+                out[g] += h[i] * f;
+            }
+        }
+        dy[self.state_len - 1] = h[n - 1];
+    }
+
+    fn level_cache(&self) -> &LevelCache {
         &self.levels
     }
 
-    pub(crate) fn n(&self) -> usize {
+    fn step_control(&self) -> StepControl {
+        let d = &self.options.discretisation;
+        StepControl { atol: d.atol, rtol: d.rtol, max_step_s: d.max_step_s }
+    }
+
+    fn n(&self) -> usize {
         self.n
     }
 
-    pub(crate) fn offsets(&self) -> &[usize] {
+    fn offsets(&self) -> &[usize] {
         &self.offsets
     }
 
-    pub(crate) fn class_len(&self, i: usize) -> usize {
+    fn class_len(&self, i: usize) -> usize {
         self.classes[i].grid.len()
     }
 
     /// `L_i = (1 - kappa) Q_i - C_i I` of class `i`, row-major.
-    pub(crate) fn linear_operator(&self, i: usize) -> &[f64] {
+    fn linear_operator(&self, i: usize) -> &[f64] {
         &self.classes[i].q
     }
 
     /// Virgin CDF of class `i` on its grid.
-    pub(crate) fn virgin_cdf(&self, i: usize) -> &[f64] {
+    fn virgin_cdf(&self, i: usize) -> &[f64] {
         &self.classes[i].f0
     }
 
-    pub(crate) fn retained(&self, y: &[f64]) -> Vec<f64> {
+    fn retained(&self, y: &[f64]) -> Vec<f64> {
         self.retained_of(y)
     }
 
     /// The t10 interpolation weights of every bin of every class from state `y` (M-13 with the
     /// current distributions).
     #[allow(clippy::needless_range_loop)]
-    pub(crate) fn t10_columns(&self, y: &[f64], first: usize, cols: &mut [Vec<(usize, f64)>]) {
+    fn t10_columns(&self, y: &[f64], first: usize, cols: &mut [Vec<(usize, f64)>]) {
         for i in first..self.n - 1 {
             let c = &self.classes[i];
             let kk = c.grid.len();
@@ -774,7 +754,7 @@ impl MechanisticModel {
     /// Breakage of class `i` with distribution `phi` (body with the columns `cols`, surface)
     /// added to the appearance rates `h` of the classes finer than `i` (1/s); returns the
     /// self-appearance rate (body progeny that stays in class `i`).
-    pub(crate) fn breakage_of(&self, i: usize, phi: &[f64], cols: &[(usize, f64)], h: &mut [f64]) -> f64 {
+    fn breakage_of(&self, i: usize, phi: &[f64], cols: &[(usize, f64)], h: &mut [f64]) -> f64 {
         let c = &self.classes[i];
         let w = phi[c.grid.len() - 1];
         let mut own = 0.0;
@@ -800,7 +780,7 @@ impl MechanisticModel {
 
     /// The vector `s` with `s . phi` = the self-appearance rate of class `i` for the columns
     /// `cols` (linear in `phi`).
-    pub(crate) fn self_appearance_vector(&self, i: usize, cols: &[(usize, f64)], s: &mut [f64]) {
+    fn self_appearance_vector(&self, i: usize, cols: &[(usize, f64)], s: &mut [f64]) {
         let c = &self.classes[i];
         s.fill(0.0);
         for (b, &(k, t)) in c.bins.iter().zip(cols) {
