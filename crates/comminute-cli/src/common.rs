@@ -99,18 +99,10 @@ pub fn header(cols: &[&str]) -> Vec<String> {
     cols.iter().map(|s| s.to_string()).collect()
 }
 
-/// A number with 4 significant digits (or fixed notation for moderate values).
+/// A number as every table shows it: [`comminute_report::fmt_num`] (4 significant digits, an
+/// exponent only for magnitudes below 1e-3 or from 1e6).
 pub fn num(x: f64) -> String {
-    if x == 0.0 {
-        "0".into()
-    } else if !x.is_finite() {
-        format!("{x}")
-    } else if (1e-3..1e5).contains(&x.abs()) {
-        let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
-        format!("{x:.digits$}")
-    } else {
-        format!("{x:.3e}")
-    }
+    comminute_report::fmt_num(x)
 }
 
 /// An optional standard error as text.

@@ -445,7 +445,7 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
             let text = std::fs::read(file)?;
             let text = String::from_utf8(text)?;
             let cfg = comminute_io::simulate_config::parse_simulate_config(file, &text)?;
-            crate::commands::simulate::material(&global, &cfg, &cfg.material)?;
+            crate::commands::simulate_core::material(&global, &cfg, &cfg.material)?;
             dem_steps(mill_world(&cfg.mill)?)?
         }
         Entry::Dwt => {
@@ -465,7 +465,7 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
 
 /// The mill spec of a `[mill]` table, its STL drum read, one thread.
 fn mill_spec_of(m: &comminute_io::simulate_config::MillToml) -> anyhow::Result<comminute_dem::mill::MillSpec> {
-    let mut spec = crate::commands::simulate::mill_spec(m);
+    let mut spec = crate::commands::simulate_core::mill_spec(m);
     spec.threads = 1;
     if let Some(p) = &m.drum_stl {
         let bytes = std::fs::read(p)?;

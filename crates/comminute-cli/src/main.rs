@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! comminute simulate --out results                       # the main job on its embedded default
-//! comminute run                                           # breakage characterisation of a material
+//! comminute characterise                                  # breakage characterisation of a material
 //! comminute breakage tn --material copper_ore --t10 20 --json
 //! comminute fit jk --data examples/data/drop-weight.csv
 //! comminute dwt simulate --out dwt-out                   # a simulated drop-weight series and its JK fit
@@ -44,9 +44,12 @@ enum Command {
     /// DEM + the mechanistic model over a grid of mill conditions and materials (`[sweep]`),
     /// in parallel, with DEM spectra cached by mill; S1 against the scale-up relations.
     Sweep(commands::sweep::SweepArgs),
-    /// Breakage characterisation of a built-in material on an embedded default (its t-family,
-    /// strength per size class and breakage matrix).
-    Run(commands::run::RunArgs),
+    /// Breakage characterisation of a material: its t-family, the strength of each size class
+    /// and its breakage at one impact energy, and a breakage matrix.
+    Characterise(commands::characterise::CharacteriseArgs),
+    /// Deprecated name of `characterise` (prints a notice on stderr).
+    #[command(hide = true)]
+    Run(commands::characterise::CharacteriseArgs),
     /// The material library.
     Materials {
         #[command(subcommand)]
@@ -141,7 +144,11 @@ fn run_command(global: &Global, command: Command) -> anyhow::Result<String> {
     match command {
         Command::Simulate(a) => commands::simulate::run(&global, &a),
         Command::Sweep(a) => commands::sweep::run(&global, &a),
-        Command::Run(a) => commands::run::run(&global, &a),
+        Command::Characterise(a) => commands::characterise::run(&global, &a),
+        Command::Run(a) => {
+            eprintln!("{}", commands::characterise::RUN_DEPRECATED);
+            commands::characterise::run(&global, &a)
+        }
         Command::Materials { command } => commands::materials::run(&global, &command),
         Command::Breakage { command } => commands::breakage::run(&global, &command),
         Command::Fit { command } => commands::fit::run(&global, &command),

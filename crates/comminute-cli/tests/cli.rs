@@ -9,12 +9,19 @@ mod common;
 use common::{examples, fails, ok_json, run};
 
 #[test]
-fn main_job_runs_and_its_matrix_conserves_mass() {
-    let out = run(&["run"]);
+fn characterise_runs_and_its_matrix_conserves_mass() {
+    let out = run(&["characterise"]);
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("t-family") && text.contains("breakage matrix"), "{text}");
-    let v = ok_json(&["run"]);
+    assert!(out.stderr.is_empty(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The old name still runs it, with a one-line notice on stderr and the same output.
+    let old = run(&["run"]);
+    assert!(old.status.success());
+    assert_eq!(old.stdout, out.stdout);
+    let notice = String::from_utf8_lossy(&old.stderr);
+    assert!(notice.contains("characterise") && notice.lines().count() == 1, "{notice}");
+    let v = ok_json(&["characterise"]);
     let b = v["matrix"]["b"].as_array().unwrap();
     let n = b.len();
     assert_eq!(n, 13);

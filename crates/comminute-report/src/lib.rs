@@ -93,6 +93,25 @@ pub fn fmt_sig(x: f64, digits: usize) -> String {
     }
 }
 
+/// Significant digits of the numbers in tables ([`fmt_num`]).
+pub const TABLE_DIGITS: usize = 4;
+
+/// The one number format of tables, on the terminal and in the HTML reports: [`fmt_sig`] with
+/// [`TABLE_DIGITS`] significant digits (an exponent only when `|x|` is below `1e-3` or at least
+/// `1e6`), and exactly zero as `0`. Files meant for programs (CSV, JSON) keep full precision.
+///
+/// ```
+/// use comminute_report::fmt_num;
+/// assert_eq!(fmt_num(26.636970), "26.64");
+/// assert_eq!(fmt_num(1.001579), "1.002");
+/// assert_eq!(fmt_num(0.0), "0");
+/// assert_eq!(fmt_num(1.234e-5), "1.234e-5");
+/// assert_eq!(fmt_num(123456.0), "123500");
+/// ```
+pub fn fmt_num(x: f64) -> String {
+    if x == 0.0 { "0".to_string() } else { fmt_sig(x, TABLE_DIGITS) }
+}
+
 #[cfg(test)]
 mod tests {
     use super::fmt_sig;

@@ -190,7 +190,7 @@ fn report(global: &Global, material: &str, ta: Option<f64>, r: &AbrasionResult) 
             format!("{:.0}-{:.0}", e.n_t_rock_range.0, e.n_t_rock_range.1),
             format!("{:.0}", 100.0 * e.wall_share),
             num(e.median_energy_j * 1e3),
-            kappa(e.n_t)?.map_or("-".into(), |k| format!("{k:.3e}")),
+            kappa(e.n_t)?.map_or("-".into(), num),
         ]);
     }
     out += &table(&["cutoff_mJ", "N_T", "N_T_se", "per_rock", "wall_%", "median_mJ", "kappa"].map(String::from), &rows);

@@ -1,9 +1,7 @@
-//! `comminute run`: the main job on an embedded default.
-//!
-//! For now the main job is the breakage characterisation of a built-in material: its
-//! parameters, its t-family at standard t10 values, the strength of each size class, and the
-//! breakage matrix at one t10 on a standard sqrt(2) series. Later capabilities widen it to the
-//! full mill simulation.
+//! `comminute characterise`: the breakage characterisation of a material (built-in or from
+//! `--materials`): its parameters, its t-family at standard t10 values, the strength of each
+//! size class and its breakage at one impact energy, and the breakage matrix at one t10 on a
+//! standard sqrt(2) series. `comminute run` is a hidden, deprecated alias of it.
 
 use anyhow::Result;
 use clap::Args;
@@ -17,9 +15,9 @@ use crate::Global;
 use crate::commands::breakage::{MatrixForm, matrix_text, matrix_values};
 use crate::common::{SieveArgs, find_material, header, json, num, table};
 
-/// Options of `run`.
+/// Options of `characterise`.
 #[derive(Args, Debug)]
-pub struct RunArgs {
+pub struct CharacteriseArgs {
     /// Material to characterise.
     #[arg(long, default_value = "copper_ore")]
     pub material: String,
@@ -35,7 +33,11 @@ pub struct RunArgs {
 
 const T10_LEVELS: [f64; 6] = [5.0, 10.0, 20.0, 30.0, 40.0, 50.0];
 
-pub fn run(global: &Global, a: &RunArgs) -> Result<String> {
+/// The notice `comminute run` prints on stderr before it runs `characterise`.
+pub const RUN_DEPRECATED: &str = "note: `comminute run` is now `comminute characterise`; `run` will be removed";
+
+/// Runs the characterisation.
+pub fn run(global: &Global, a: &CharacteriseArgs) -> Result<String> {
     let m = find_material(global, &a.material)?;
     let sieves = a.sieves.series()?;
     let fam = beta_family(&m)?;

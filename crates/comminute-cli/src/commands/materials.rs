@@ -38,7 +38,7 @@ pub fn run(global: &Global, cmd: &MaterialsCommand) -> Result<String> {
                         num(m.density_kg_m3 / 1000.0),
                         num(m.t10_a_pct),
                         num(m.t10_b_prime),
-                        m.kappa.map_or("-".into(), |k| format!("{k:.2e}")),
+                        m.kappa.map_or("-".into(), num),
                         m.source.clone(),
                     ]
                 })
@@ -115,11 +115,7 @@ pub fn show_text(m: &Material) -> String {
             "%".into(),
         ],
         vec!["JK tumbling test t_a".into(), opt(m.jk_ta), "%".into()],
-        vec![
-            "surface breakage kappa (M-40a)".into(),
-            m.kappa.map_or("-".into(), |k| format!("{k:.3e}")),
-            "per event".into(),
-        ],
+        vec!["surface breakage kappa (M-40a)".into(), m.kappa.map_or("-".into(), num), "per event".into()],
         vec!["abrasion d_A (M-8)".into(), num(m.abrasion_d_a_m * 1e3), "mm".into()],
         vec!["abrasion k (M-8)".into(), num(m.abrasion_k), "-".into()],
         vec!["JK A (M-1)".into(), opt(m.jk_a_b.map(|x| x.0)), "%".into()],

@@ -2,7 +2,9 @@
 
 pub mod abrasion;
 pub mod breakage;
+pub mod characterise;
 pub mod dem;
+pub mod dem_files;
 pub mod dwt;
 pub mod fit;
 pub mod materials;
@@ -10,9 +12,9 @@ pub mod ore_mill;
 pub mod pbm;
 pub mod power;
 pub mod psd;
-pub mod run;
 pub mod scaleup;
 pub mod simulate;
+pub mod simulate_core;
 pub mod simulate_report;
 pub mod sweep;
 pub mod validate;

@@ -16,6 +16,7 @@ use comminute_mechanistic::spectrum::{CollisionEnvironment, CollisionType, Conta
 use comminute_report::{Chart, Series, render_svg};
 use serde_json::json;
 
+use crate::commands::dem_files::{breakage_csv, product_csv};
 use crate::common::{progress_bar, progress_update, write_file};
 use comminute_io::outdir::OutputDir;
 
@@ -122,42 +123,6 @@ fn passing_at(sieves: &SieveSeries, retained: &[f64], x: f64) -> f64 {
     at(k) + w * (at(k - 1) - at(k))
 }
 
-/// Every breakage event, a row each.
-pub(crate) fn breakage_csv(records: &[comminute_dem::breakage::BreakageRecord]) -> String {
-    let mut b =
-        String::from("time_s,particle_id,parent_diameter_mm,specific_energy_j_kg,t10_pct,n_progeny,fines_mass_g\n");
-    for rec in records {
-        b.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            rec.time_s,
-            rec.particle_id,
-            rec.parent_diameter_m * 1e3,
-            rec.specific_energy_j_kg,
-            rec.t10 * 100.0,
-            rec.n_progeny,
-            rec.fines_mass_kg * 1e3
-        ));
-    }
-    b
-}
-
-/// The products over time: `time_s` and the passing fraction at each sieve.
-pub(crate) fn product_csv(sieves_m: &[f64], times: &[f64], passing: &[Vec<f64>]) -> String {
-    let mut s = String::from("time_s");
-    for x in sieves_m {
-        s.push_str(&format!(",passing_{}mm", comminute_report::fmt_sig(x * 1e3, 4)));
-    }
-    s.push('\n');
-    for (t, p) in times.iter().zip(passing) {
-        s.push_str(&format!("{t}"));
-        for v in p {
-            s.push_str(&format!(",{v}"));
-        }
-        s.push('\n');
-    }
-    s
-}
-
 /// A VTK snapshot of the world: particles with their id, diameter (mm) and damage `1 - E / E0`
 /// (0 for unbreakable media), in the order of their ids (the run renumbers the particles in a
 /// spatial order; the fragments of a broken particle get new ids), and the drum.
@@ -166,12 +131,18 @@ fn snapshot(dir: &Path, k: usize, w: &comminute_dem::world::World) -> comminute_
     let d_mm = |i: usize| 2e3 * w.radius[i];
     let damage =
         |i: usize| w.ore_strength(i).map_or(0.0, |s| 1.0 - s.fracture_energy_j_kg / s.initial_fracture_energy_j_kg);
-    crate::commands::dem::write_snapshot(dir, k, w, "drum", &[("id", &id), ("diameter_mm", &d_mm), ("damage", &damage)])
+    crate::commands::dem_files::write_snapshot(
+        dir,
+        k,
+        w,
+        "drum",
+        &[("id", &id), ("diameter_mm", &d_mm), ("damage", &damage)],
+    )
 }
 
 /// Reads an ore-mill checkpoint written by `--checkpoint`.
 fn read_checkpoint(p: &Path) -> Result<OreMillCheckpoint> {
-    crate::commands::dem::read_checkpoint(
+    crate::commands::dem_files::read_checkpoint(
         p,
         comminute_dem::checkpoint::CheckpointKind::OreMill,
         "an ore-mill checkpoint written by `dem run --checkpoint`",
@@ -207,7 +178,7 @@ pub fn execute_ore_mill(
             let d = od.path().join("vtk");
             std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
             // The snapshots of the runs this one continues come along.
-            crate::commands::dem::carry_snapshots(od, "drum", k0)?;
+            crate::commands::dem_files::carry_snapshots(od, "drum", k0)?;
             Some(d)
         }
         (true, None) => bail!("VTK snapshots need --out DIR"),
@@ -223,7 +194,7 @@ pub fn execute_ore_mill(
         Ok(())
     };
     let r = run_ore_mill_from(spec, start, &mut |f| progress_update(&bar, f), &mut observe)
-        .map_err(|e| crate::commands::dem::name_checkpoint(e, resume))?;
+        .map_err(|e| crate::commands::dem_files::name_checkpoint(e, resume))?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -264,7 +235,7 @@ pub fn execute_ore_mill(
         }
         write_file(&out.join("breakage.csv"), &breakage_csv(r.world.breakage_records()))?;
         if collisions {
-            write_file(&out.join("collisions.csv"), &crate::commands::dem::collisions_csv(&r.media_events))?;
+            write_file(&out.join("collisions.csv"), &crate::commands::dem_files::collisions_csv(&r.media_events))?;
         }
         let mut chart = Chart::new(
             "Product size distribution: DEM (markers) and population balance (lines)",
@@ -286,7 +257,11 @@ pub fn execute_ore_mill(
         write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&sum)?)?;
     }
     if let Some(p) = checkpoint {
-        crate::commands::dem::write_checkpoint(p, comminute_dem::checkpoint::CheckpointKind::OreMill, &r.checkpoint())?;
+        crate::commands::dem_files::write_checkpoint(
+            p,
+            comminute_dem::checkpoint::CheckpointKind::OreMill,
+            &r.checkpoint(),
+        )?;
     }
     if let Some(od) = od {
         od.finish("dem run (ore mill)")?;

@@ -8,11 +8,11 @@ use comminute_core::Material;
 use comminute_io::simulate_config::SimulateConfig;
 use comminute_mechanistic::CollisionEnvironment;
 use comminute_report::{
-    Block, Chart, HtmlTable, Report, Section, Series, fmt_sig, render_html, render_png, render_svg,
+    Block, Chart, HtmlTable, Report, Section, Series, fmt_num, fmt_sig, render_html, render_png, render_svg,
 };
 use serde_json::json;
 
-use super::simulate::{
+use super::simulate_core::{
     BOND_DRY_FACTOR, DemRecord, Mechanistic, austin_json, austin_s1, bond_p80_m, max_rate_position, p80_label_um,
     size_of_max_rate, surface_rates_per_s,
 };
@@ -35,7 +35,7 @@ fn plot(out: &Path, name: &str, chart: &Chart) -> Result<String> {
 }
 
 fn opt(x: Option<f64>, scale: f64) -> String {
-    x.map_or_else(|| "n/a".into(), |v| fmt_sig(v * scale, 4))
+    x.map_or_else(|| "n/a".into(), |v| fmt_num(v * scale))
 }
 
 /// Writes every output file and returns the summary (also written as summary.json).
@@ -56,7 +56,7 @@ pub fn write_outputs(
     let times_min: Vec<f64> = mech.batch.times_s.iter().map(|t| t / 60.0).collect();
     let specific_power_kw_t = power_w.map(|p| p / holdup); // W/kg = kW/t
     // S1: the rate at 1 mm (the Austin fit's S1, without the nipping term, is in "austin").
-    let s1 = super::simulate::k_at_1mm(&mech.rates);
+    let s1 = super::simulate_core::k_at_1mm(&mech.rates);
     let surface = surface_rates_per_s(mech);
     let bond = bond_p80_m(mat, cfg.mill.diameter_m, specific_power_kw_t, &mech.batch.times_s, mech.p80_m[0]);
 
@@ -78,7 +78,7 @@ pub fn write_outputs(
         "holdup_kg": holdup,
         "specific_power_kw_t": specific_power_kw_t,
         "collision_frequency_per_s": env.frequency_per_s(),
-        "median_collision_energy_j": crate::commands::simulate::median_collision_energy_j(dem, env),
+        "median_collision_energy_j": crate::commands::simulate_core::median_collision_energy_j(dem, env),
         "collision_types": env.types.iter().map(|t| json!({
             "type": t.name, "frequency_per_s": t.frequency_per_s, "median_energy_j": t.median_energy_j(),
             "mean_energy_j": t.mean_energy_j(), "dissipation_w": t.power_w(), "bins": t.bins.len(),
@@ -218,7 +218,7 @@ pub fn write_outputs(
             })
             .collect();
         spectrum_chart = spectrum_chart
-            .with_series(Series::line_markers(format!("{} ({} /s)", t.name, fmt_sig(t.frequency_per_s, 4)), pts));
+            .with_series(Series::line_markers(format!("{} ({} /s)", t.name, fmt_num(t.frequency_per_s)), pts));
     }
     let svg_spectrum = plot(out, "spectrum", &spectrum_chart)?;
 
@@ -270,13 +270,13 @@ pub fn write_outputs(
                 cfg.mill.rolling
             ),
         ),
-        ("powder hold-up".into(), format!("{} kg", fmt_sig(holdup, 4))),
+        ("powder hold-up".into(), format!("{} kg", fmt_num(holdup))),
         ("feed".into(), feed_label(cfg)),
         (
             "surface breakage kappa (per stressing event, M-40a)".into(),
             format!("{} ({})", fmt_sig(mech.model.kappa(), 3), kappa_source(cfg, mat)),
         ),
-        ("capture: media modulus".into(), format!("{} GPa, nu = {}", fmt_sig(cfg.young_pa / 1e9, 4), cfg.poisson)),
+        ("capture: media modulus".into(), format!("{} GPa, nu = {}", fmt_num(cfg.young_pa / 1e9), cfg.poisson)),
     ];
     if let Some(d) = dem {
         inputs.push((
@@ -284,10 +284,10 @@ pub fn write_outputs(
             format!(
                 "{} balls, {} rpm, window {} s, {} W (shell torque), {} W (dissipation), {} s wall",
                 d.n_balls,
-                fmt_sig(d.rpm, 4),
+                fmt_num(d.rpm),
                 fmt_sig(d.measured_s, 3),
-                fmt_sig(d.power_w, 4),
-                fmt_sig(d.power_dissipation_w, 4),
+                fmt_num(d.power_w),
+                fmt_num(d.power_dissipation_w),
                 fmt_sig(d.wall_s, 3)
             ),
         ));
@@ -315,9 +315,9 @@ pub fn write_outputs(
             vec![
                 r.class.to_string(),
                 format!("{}-{}", fmt_sig(r.upper_m * 1e3, 3), fmt_sig(r.lower_m * 1e3, 3)),
-                fmt_sig(r.rate_per_s * 60.0, 4),
+                fmt_num(r.rate_per_s * 60.0),
                 r.std_error_per_s.map_or("n/a".into(), |s| fmt_sig(s * 60.0, 2)),
-                fmt_sig(r.initial_rate_per_s * 60.0, 4),
+                fmt_num(r.initial_rate_per_s * 60.0),
                 r.points_used.to_string(),
             ]
         })
@@ -327,28 +327,28 @@ pub fn write_outputs(
         .zip(&mech.p80_m)
         .enumerate()
         .map(|(k, (t, p))| {
-            vec![fmt_sig(*t, 3), p80_label_um(*p, sieves), bond.as_ref().map_or("-".into(), |b| fmt_sig(b[k] * 1e6, 4))]
+            vec![fmt_sig(*t, 3), p80_label_um(*p, sieves), bond.as_ref().map_or("-".into(), |b| fmt_num(b[k] * 1e6))]
         })
         .collect();
     let austin_text = match &mech.austin {
         Ok(f) if f.at_bound => format!(
             "Austin fit (M-18): a = {}, mu = {} mm, Lambda = {}; its S1 is {}.",
             fmt_sig(f.a.value, 3),
-            fmt_sig(f.mu_mm.value, 4),
+            fmt_num(f.mu_mm.value),
             fmt_sig(f.lambda.value, 3),
             austin_s1(&mech.austin).err().unwrap_or_default()
         ),
         Ok(f) => format!(
             "Austin fit (M-18): S1 = {} ± {} /min, a = {} ± {}, mu = {} ± {} mm, Lambda = {} ± {}, R² (ln k) = {}.",
-            fmt_sig(f.s1_per_min.value, 4),
+            fmt_num(f.s1_per_min.value),
             opt(f.s1_per_min.std_error, 1.0),
             fmt_sig(f.a.value, 3),
             opt(f.a.std_error, 1.0),
-            fmt_sig(f.mu_mm.value, 4),
+            fmt_num(f.mu_mm.value),
             opt(f.mu_mm.std_error, 1.0),
             fmt_sig(f.lambda.value, 3),
             opt(f.lambda.std_error, 1.0),
-            fmt_sig(f.r2_ln, 4)
+            fmt_num(f.r2_ln)
         ),
         Err(e) => format!("The Austin fit failed: {e}"),
     };
@@ -365,8 +365,8 @@ pub fn write_outputs(
                 heading: "Collision environment".into(),
                 paragraphs: vec![format!(
                     "{} collisions per second above the cut-off, median energy {} mJ; the spectra are the bins the model used (M-39).",
-                    fmt_sig(env.frequency_per_s(), 4),
-                    opt(crate::commands::simulate::median_collision_energy_j(dem, env), 1e3)
+                    fmt_num(env.frequency_per_s()),
+                    opt(crate::commands::simulate_core::median_collision_energy_j(dem, env), 1e3)
                 )],
                 blocks: vec![Block::Figure { svg: svg_spectrum, caption: "Cumulative distribution of the collision energies per type.".into(), png_file: Some("spectrum.png".into()) }],
             },

@@ -13,12 +13,12 @@ use clap::Args;
 use comminute_io::simulate_config::{EnvironmentSource, LinerToml, MillToml, SimulateConfig, read_simulate_config};
 use comminute_pbm::scaleup::{HfFilling, MillConditions, ScaleUp, ScaleUpModel};
 use comminute_report::{
-    Block, Chart, HtmlTable, Report, Section, Series, fmt_sig, render_html, render_png, render_svg,
+    Block, Chart, HtmlTable, Report, Section, Series, fmt_num, render_html, render_png, render_svg,
 };
 use rayon::prelude::*;
 use serde_json::json;
 
-use super::simulate::{DemRecord, Mechanistic, dem_record, material, mechanistic_of_dem};
+use super::simulate_core::{DemRecord, Mechanistic, dem_record, material, mechanistic_of_dem};
 use crate::Global;
 use crate::common::{json, write_file};
 
@@ -125,7 +125,7 @@ pub fn conditions(m: &MillToml) -> Result<MillConditions> {
 }
 
 fn k_at_1mm(mech: &Mechanistic) -> Option<f64> {
-    super::simulate::k_at_1mm(&mech.rates)
+    super::simulate_core::k_at_1mm(&mech.rates)
 }
 
 /// Entry point.
@@ -169,7 +169,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     // Median collision energy of each mill's events above the cut-off (once per mill, not per
     // material), as `simulate` reports it.
     let medians: Vec<Option<f64>> =
-        dems.iter().map(|(dem, _)| crate::commands::simulate::dem_median_energy_j(dem)).collect();
+        dems.iter().map(|(dem, _)| crate::commands::simulate_core::dem_median_energy_j(dem)).collect();
     // Reference rates per material.
     let mut materials: Vec<String> = points.iter().map(|p| p.material.clone()).collect();
     materials.sort();
@@ -197,7 +197,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     let ref_cond = conditions(&cfg.mill)?;
     // No collisions: S1 = 0 (no Austin fit).
     let s1 = |m: &Option<Mechanistic>| m.as_ref().map_or(Some(0.0), k_at_1mm);
-    let austin_s1 = |m: &Option<Mechanistic>| m.as_ref().and_then(|m| super::simulate::austin_s1(&m.austin).ok());
+    let austin_s1 = |m: &Option<Mechanistic>| m.as_ref().and_then(|m| super::simulate_core::austin_s1(&m.austin).ok());
 
     // Table.
     let n_rates = cfg.sieves.n_classes() - 1;
@@ -272,7 +272,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
             f(fit.map(|x| x.a.value)),
             f(fit.map(|x| x.mu_mm.value)),
             f(fit.map(|x| x.lambda.value)),
-            f(mech.as_ref().and_then(|m| super::simulate::size_of_max_rate(&m.rates)).map(|d| d * 1e3)),
+            f(mech.as_ref().and_then(|m| super::simulate_core::size_of_max_rate(&m.rates)).map(|d| d * 1e3)),
             f(s1_ratio),
             f(austin_ratio_fit),
             format!("{austin_r:.6e}"),
@@ -291,7 +291,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
             "material": p.material, "mill": p.mill, "n_balls": dem.n_balls, "power_w": power, "holdup_kg": h,
             "specific_power_kw_t": pm, "collision_frequency_per_s": env_freq, "median_collision_energy_j": median,
             "S1_per_min": s1(mech),
-            "austin": mech.as_ref().map_or(json!({"error": "no collisions above the cut-off"}), |m| super::simulate::austin_json(&m.austin)),
+            "austin": mech.as_ref().map_or(json!({"error": "no collisions above the cut-off"}), |m| super::simulate_core::austin_json(&m.austin)),
             "k_per_min": k_per_min, "no_collisions": mech.is_none(),
             "S1_ratio": s1_ratio, "austin_S1_ratio": austin_ratio_fit,
             "scaleup_ratio": {"austin": austin_r, "austin_in_range": austin_ok, "hf_constant_holdup": hf_c, "hf_interstitial_holdup": hf_i},
@@ -348,14 +348,14 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         "hf_ratio_interstitial_holdup",
     ];
     let idx: Vec<usize> = show.iter().map(|s| header.iter().position(|h| h == s).expect("column")).collect();
-    let table_rows: Vec<Vec<String>> = rows
-        .iter()
-        .map(|r| idx.iter().map(|&i| r[i].parse::<f64>().map_or(r[i].clone(), |v| fmt_sig(v, 4))).collect())
-        .collect();
+    // The shown columns in the one number format of tables, for the HTML report and the
+    // terminal alike (the CSV keeps full precision).
+    let table_rows: Vec<Vec<String>> =
+        rows.iter().map(|r| idx.iter().map(|&i| r[i].parse::<f64>().map_or(r[i].clone(), fmt_num)).collect()).collect();
     let mut blocks = vec![Block::Table(HtmlTable {
         caption: "S1 and its ratio to the reference, with the scale-up predictions".into(),
         header: show.iter().map(|s| s.to_string()).collect(),
-        rows: table_rows,
+        rows: table_rows.clone(),
     })];
     if let Some(svg) = svg {
         blocks.push(Block::Figure {
@@ -388,10 +388,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         dems.iter().filter(|d| d.1).count(),
         t0.elapsed().as_secs_f64()
     );
-    s.push_str(&crate::common::table(
-        &show.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
-        &rows.iter().map(|r| idx.iter().map(|&i| r[i].clone()).collect()).collect::<Vec<_>>(),
-    ));
+    s.push_str(&crate::common::table(&show.iter().map(|s| s.to_string()).collect::<Vec<_>>(), &table_rows));
     s.push_str(&format!("results: {}\n", a.out.join("sweep.csv").display()));
     Ok(s)
 }

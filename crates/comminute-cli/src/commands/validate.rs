@@ -21,12 +21,12 @@ use clap::{Args, Subcommand};
 use comminute_io::simulate_config::{DEFAULT_SIMULATE_TOML, LinerToml, MillToml, parse_simulate_config};
 use comminute_pbm::scaleup::{HfFilling, ScaleUp, ScaleUpModel};
 use comminute_report::{
-    Block, Chart, HtmlTable, Report, Section, Series, fmt_sig, render_html, render_png, render_svg,
+    Block, Chart, HtmlTable, Report, Section, Series, fmt_num, fmt_sig, render_html, render_png, render_svg,
 };
 use rayon::prelude::*;
 use serde_json::json;
 
-use super::simulate::{
+use super::simulate_core::{
     DemRecord, Mechanistic, austin_s1, dem_median_energy_j, k_at_1mm, material, max_rate_position, mechanistic_of_dem,
     size_of_max_rate,
 };
@@ -240,14 +240,14 @@ impl Plan {
 
 /// A rough cost of a mill's DEM (balls x steps), to run the largest first.
 fn dem_cost(m: &MillToml) -> f64 {
-    let spec = super::simulate::mill_spec(m);
+    let spec = super::simulate_core::mill_spec(m);
     let p = spec.phases();
     spec.ball_count() as f64 * (p.settle + p.warmup + p.measure) as f64
 }
 
 /// Mass of the balls of a DEM run (kg).
 fn ball_mass_kg(dem: &DemRecord) -> f64 {
-    let spec = super::simulate::mill_spec(&dem.mill);
+    let spec = super::simulate_core::mill_spec(&dem.mill);
     dem.n_balls as f64 * spec.ball.density_kg_m3 * std::f64::consts::PI / 6.0 * spec.ball_diameter_m.powi(3)
 }
 
@@ -428,9 +428,9 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
                 paper[k].0.to_string(),
                 fmt_sig(median * 1e3, 3),
                 fmt_sig(paper[k].1 * 1e3, 3),
-                fmt_sig(freq, 4),
-                fmt_sig(freq / mb, 4),
-                fmt_sig(paper[k].2, 4),
+                fmt_num(freq),
+                fmt_num(freq / mb),
+                fmt_num(paper[k].2),
                 fmt_sig(mean * freq / mb, 3),
                 fmt_sig(d.power_w / mb, 3),
             ]);
@@ -439,7 +439,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
                     paper[k].0.to_string(),
                     fmt_sig(c.merge_ms, 2),
                     fmt_sig(c.median_energy_j * 1e3, 3),
-                    fmt_sig(c.frequency_per_s / mb, 4),
+                    fmt_num(c.frequency_per_s / mb),
                     fmt_sig(c.mean_energy_j * c.frequency_per_s / mb, 3),
                 ]);
             }
@@ -468,7 +468,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
         verdicts.push(verdict(
             "3",
             "frequency ordering: smooth above square",
-            format!("{} vs {} /s", fmt_sig(freqs[0], 4), fmt_sig(freqs[1], 4)),
+            format!("{} vs {} /s", fmt_num(freqs[0]), fmt_num(freqs[1])),
             "480 vs 340 /s",
             yes_no(freqs[0] > freqs[1], "matches", "differs: the smooth liner has fewer collisions"),
         ));
@@ -598,7 +598,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
                     fmt_sig(hf_line[k].1, 3),
                     fmt_sig(o.power_w / o.holdup_kg, 3),
                     dem_median_energy_j(d).map_or("-".into(), |e| fmt_sig(e * 1e3, 3)),
-                    fmt_sig((d.frequency_ball_ball_per_s + d.frequency_ball_wall_per_s) / ball_mass_kg(d), 4),
+                    fmt_num((d.frequency_ball_ball_per_s + d.frequency_ball_wall_per_s) / ball_mass_kg(d)),
                     o.mech
                         .as_ref()
                         .and_then(|x| size_of_max_rate(&x.rates))
@@ -823,7 +823,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
             monotone &= med >= med_prev && f <= freq_prev;
             med_prev = med;
             freq_prev = f;
-            rows.push(vec![fmt_sig(*b, 3), d.n_balls.to_string(), fmt_sig(med * 1e3, 3), fmt_sig(f, 4)]);
+            rows.push(vec![fmt_sig(*b, 3), d.n_balls.to_string(), fmt_sig(med * 1e3, 3), fmt_num(f)]);
             js.push(json!({"ball_mm": b, "n_balls": d.n_balls, "median_energy_j": med, "frequency_per_s": f, "k_per_min": res.rates(m, "copper_ore")}));
         }
         verdicts.push(verdict(
