@@ -1,33 +1,14 @@
-//! Helpers shared by the commands: material lookup, sieve options, table and JSON output.
+//! Helpers shared by the commands: sieve options, table and JSON output, output folders. The
+//! material library of a run is `Global::library`.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use comminute_core::SieveSeries;
 use comminute_core::sieve::{RATIO_ROOT4_2, RATIO_SQRT2};
-use comminute_core::{Material, SieveSeries};
 
 use crate::Global;
-
-/// Finds a material: user file first (exact name), then the built-in library.
-pub fn find_material(global: &Global, name: &str) -> Result<Material> {
-    if let Some(path) = &global.materials {
-        let user = comminute_io::material_toml::read_materials(path)?;
-        if let Some(m) = user.into_iter().find(|m| m.name == name) {
-            return Ok(m);
-        }
-    }
-    Ok(comminute_core::material::builtin_material(name)?)
-}
-
-/// All materials: built-in, then the user's.
-pub fn all_materials(global: &Global) -> Result<Vec<Material>> {
-    let mut all = comminute_core::material::builtin_materials();
-    if let Some(path) = &global.materials {
-        all.extend(comminute_io::material_toml::read_materials(path)?);
-    }
-    Ok(all)
-}
 
 /// Sieve series options.
 #[derive(Args, Debug, Clone)]
@@ -185,11 +166,7 @@ pub fn check_output_file(global: &Global, out: &Path, inputs: &[Option<&Path>], 
     Ok(comminute_io::outdir::check_not_input(out, &all, what)?)
 }
 
-/// The user's materials of `--materials` (none without it), searched before the built-in
-/// library.
-pub fn user_materials(global: &Global) -> Result<Vec<Material>> {
-    Ok(match &global.materials {
-        Some(p) => comminute_io::material_toml::read_materials(p)?,
-        None => Vec::new(),
-    })
+/// The material `name` of the run's library ([`Global::library`]).
+pub fn find_material(global: &Global, name: &str) -> Result<comminute_core::Material> {
+    Ok(global.library()?.get(name)?)
 }

@@ -395,7 +395,7 @@ fn toml_like_lines(name: &str, text: &str) -> Vec<Case> {
 /// Runs one case's input through its entry point; `file` holds the mutated input, `dir` is the
 /// scratch folder (with a copy of `examples/data`).
 fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Result<()> {
-    let global = crate::Global { materials: None, json: true };
+    let global = crate::Global::new(None, true);
     match entry {
         Entry::Cli(argv) => {
             let out = dir.join("out");
@@ -412,7 +412,7 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
         }
         Entry::Dem => {
             use comminute_io::dem_config::DemConfig;
-            let user = Vec::new();
+            let user = comminute_io::materials::MaterialLibrary::builtin();
             match comminute_io::dem_config::read_dem_config(file)? {
                 DemConfig::Mill(m) => dem_steps(mill_world(&m)?)?,
                 DemConfig::OreMill(m, ore) => {
@@ -449,7 +449,7 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
             dem_steps(mill_world(&cfg.mill)?)?
         }
         Entry::Dwt => {
-            let cfg = comminute_io::dwt_config::read_dwt_config(file, &[])?;
+            let cfg = comminute_io::dwt_config::read_dwt_config(file, &comminute_io::materials::MaterialLibrary::builtin())?;
             if let Some(&(size_m, ecs)) = cfg.conditions.first() {
                 comminute_dem::dwt::drop_weight_test(&cfg.options, size_m, ecs, cfg.seed)?;
             }
@@ -465,7 +465,7 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
 
 /// The mill spec of a `[mill]` table, its STL drum read, one thread.
 fn mill_spec_of(m: &comminute_io::simulate_config::MillToml) -> anyhow::Result<comminute_dem::mill::MillSpec> {
-    let mut spec = crate::commands::simulate_core::mill_spec(m);
+    let mut spec = m.spec();
     spec.threads = 1;
     if let Some(p) = &m.drum_stl {
         let bytes = std::fs::read(p)?;

@@ -109,12 +109,32 @@ pub struct Global {
     pub materials: Option<PathBuf>,
     /// JSON output.
     pub json: bool,
+    /// The material library of `materials`, read when a command first needs it.
+    library: std::sync::OnceLock<comminute_io::materials::MaterialLibrary>,
+}
+
+impl Global {
+    /// The options of a run: the user's materials file (`--materials`) and JSON output.
+    pub fn new(materials: Option<PathBuf>, json: bool) -> Self {
+        Self { materials, json, library: std::sync::OnceLock::new() }
+    }
+
+    /// The material library of the run: the built-in materials and those of `--materials`,
+    /// which are searched first (the file is read once, when a command first looks a material
+    /// up; a command that names none never reads it).
+    pub fn library(&self) -> anyhow::Result<&comminute_io::materials::MaterialLibrary> {
+        if let Some(lib) = self.library.get() {
+            return Ok(lib);
+        }
+        let lib = comminute_io::materials::MaterialLibrary::with_user_file(self.materials.as_deref())?;
+        Ok(self.library.get_or_init(|| lib))
+    }
 }
 
 /// Runs the command of a parsed command line (the whole work of `main`, in-process for the
 /// tests): the text to print, or the error.
 fn dispatch(cli: Cli) -> anyhow::Result<String> {
-    let global = Global { materials: cli.materials, json: cli.json };
+    let global = Global::new(cli.materials, cli.json);
     // The configuration or data file of the command, if it has one: an error raised by a
     // library from what the file set (a lifter that does not fit, a time step too long, data a
     // fit cannot use) names the file like the reader's own errors do.

@@ -320,9 +320,9 @@ fn dem_mill_short_run_writes_summary_spectrum_and_vtk() {
         "mill",
         "--settle-s",
         "0.02",
-        "--warmup-revs",
+        "--warmup-revolutions",
         "0.01",
-        "--measure-revs",
+        "--measure-revolutions",
         "0.02",
         "--quiet",
         "--out",
@@ -361,7 +361,7 @@ fn dem_mill_short_run_writes_summary_spectrum_and_vtk() {
     assert!(out.join("collisions.csv").exists());
     let vtk: Vec<_> = std::fs::read_dir(out.join("vtk")).unwrap().collect();
     assert!(vtk.len() >= 2, "{}", vtk.len());
-    fails(&["dem", "mill", "--filling", "0.9", "--quiet"]);
+    fails(&["dem", "mill", "--ball-filling", "0.9", "--quiet"]);
     fails(&["dem", "mill", "--vtk-every-s", "0.1", "--quiet"]);
 }
 

@@ -18,26 +18,26 @@ fn small_mill(revs: &str) -> Vec<String> {
         "0.15",
         "--length-m",
         "0.1",
-        "--filling",
+        "--ball-filling",
         "0.2",
         "--ball-mm",
         "20",
-        "--lifters",
+        "--liner",
         "trapezoid",
         "--lifter-face-angle-deg",
         "60",
-        "--lifter-count",
+        "--lifters",
         "6",
         "--lifter-height-mm",
         "8",
-        "--lifter-top-width-mm",
+        "--lifter-width-mm",
         "8",
         "--settle-s",
         "0.05",
-        "--warmup-revs",
+        "--warmup-revolutions",
         "0.02",
         "--quiet",
-        "--measure-revs",
+        "--measure-revolutions",
         revs,
     ]
     .iter()
@@ -71,6 +71,11 @@ fn dem_mill_resumes_exactly_from_its_checkpoint() {
     assert_eq!(probe["n_balls"], 51);
     assert_eq!(probe["mill"]["lifter_face_angle_deg"], 60.0);
     assert_eq!(probe["mill"]["ball_mm"], 20.0);
+    // The summary's mill is the `[mill]` table of the options: the keys of `dem run`.
+    assert_eq!(probe["mill"]["liner"], "trapezoid");
+    assert_eq!(probe["mill"]["lifters"], 6);
+    assert_eq!(probe["mill"]["lifter_width_mm"], 8.0);
+    assert_eq!(probe["mill"]["ball_filling"], 0.2);
     assert!(probe["resumed_at_s"].is_null());
     // Without --threads a mill runs on all cores.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -162,8 +167,9 @@ fn dem_run_of_a_mill_config_checkpoints_and_resumes() {
 #[test]
 fn dem_mill_with_a_ball_mix() {
     let mut mix = small_mill("0.01");
-    let k = mix.iter().position(|a| a == "20").unwrap();
-    mix[k] = "25,15".into();
+    let k = mix.iter().position(|a| a == "--ball-mm").unwrap();
+    mix[k] = "--ball-sizes-mm".into();
+    mix[k + 1] = "25,15".into();
     let v = ok_json(&strs(&args(&mix, &["--ball-mass-fractions", "0.6,0.4"])));
     let sizes = v["ball_sizes"].as_array().unwrap();
     assert_eq!(sizes.len(), 2);
@@ -177,29 +183,52 @@ fn dem_mill_with_a_ball_mix() {
         let want = s["mass_fraction"].as_f64().unwrap() * charge / v_ball;
         assert!((s["count"].as_f64().unwrap() - want).abs() <= 0.5, "{s}");
     }
-    assert_eq!(v["mill"]["ball_mm"], serde_json::json!([25.0, 15.0]));
+    assert_eq!(v["mill"]["ball_sizes_mm"], serde_json::json!([25.0, 15.0]));
+    assert!(v["mill"].get("ball_mm").is_none(), "{}", v["mill"]);
+    // The old spelling of a mix is refused with the option that takes it.
+    let old: Vec<String> = small_mill("0.01").into_iter().map(|a| if a == "20" { "25,15".into() } else { a }).collect();
+    let e = fails(&strs(&old));
+    assert!(e.contains("--ball-sizes-mm 25,15"), "{e}");
     let e = fails(&strs(&args(&mix, &["--ball-mass-fractions", "0.5,0.4"])));
     assert!(e.contains("sum to 0.9"), "{e}");
     assert!(fails(&strs(&mix)).contains("--ball-mass-fractions"));
     assert!(fails(&strs(&args(&mix, &["--ball-mass-fractions", "1"]))).contains("1 values for 2"));
     // One size with a fraction of 1 is today's one-size mill.
     let one = ok_json(&strs(&small_mill("0.01")));
-    let one_listed = ok_json(&strs(&args(&small_mill("0.01"), &["--ball-mass-fractions", "1"])));
+    let mut listed = small_mill("0.01");
+    let k = listed.iter().position(|a| a == "--ball-mm").unwrap();
+    listed[k] = "--ball-sizes-mm".into();
+    let one_listed = ok_json(&strs(&args(&listed, &["--ball-mass-fractions", "1"])));
+    assert!(fails(&strs(&args(&small_mill("0.01"), &["--ball-mass-fractions", "1"]))).contains("needs ball_sizes_mm"));
     assert_eq!(one["power_torque_w"], one_listed["power_torque_w"]);
     assert_eq!(one["ball_sizes"][0]["count"], 51);
 }
 
 #[test]
 fn lifter_options_are_checked() {
-    let base = ["dem", "mill", "--measure-revs", "0.01", "--quiet"];
+    let base = ["dem", "mill", "--measure-revolutions", "0.01", "--quiet"];
     fn with<'a>(base: &[&'a str], more: &[&'a str]) -> Vec<&'a str> {
         base.iter().chain(more).copied().collect()
     }
-    assert!(fails(&with(&base, &["--lifters", "trapezoid"])).contains("--lifter-face-angle-deg"));
-    assert!(fails(&with(&base, &["--lifter-face-angle-deg", "60"])).contains("--lifters trapezoid"));
-    assert!(fails(&with(&base, &["--lifters", "trapezoid", "--lifter-face-angle-deg", "120"])).contains("(0, 90]"));
-    assert!(fails(&with(&base, &["--lifters", "smooth", "--lifter-count", "4"])).contains("no bars"));
-    assert!(fails(&with(&base, &["--lifter-count", "0"])).contains("at least 1"));
+    assert!(fails(&with(&base, &["--liner", "trapezoid"])).contains("--lifter-face-angle-deg"));
+    assert!(fails(&with(&base, &["--lifter-face-angle-deg", "60"])).contains("liner = \"trapezoid\""));
+    assert!(fails(&with(&base, &["--liner", "trapezoid", "--lifter-face-angle-deg", "120"])).contains("(0, 90]"));
+    assert!(fails(&with(&base, &["--liner", "smooth", "--lifters", "4"])).contains("no lifter bars"));
+    let e = fails(&with(&base, &["--lifters", "0"]));
+    assert!(e.contains("lifters (--lifters) = 0") && e.contains("at least one"), "{e}");
+    // `--lifters` was the liner profile: a profile there is refused, naming the option to use.
+    let e = fails(&with(&base, &["--lifters", "smooth"]));
+    assert!(e.contains("the liner profile is --liner smooth"), "{e}");
+    // The old spellings of the other options still work (hidden aliases).
+    assert!(fails(&with(&base, &["--lifter-count", "0"])).contains("at least one"));
+    assert!(
+        fails(&with(&base, &["--filling", "0.9"]))
+            .contains("ball_filling (--ball-filling) = 0.9: must lie in (0, 0.6)")
+    );
+    assert!(
+        fails(&with(&base, &["--speed-fraction", "2"]))
+            .contains("speed_fraction (--speed-fraction) = 2: must lie in (0, 2)")
+    );
 }
 
 const TINY_ORE_MILL: &str = "version = 1
@@ -327,12 +356,22 @@ fn dem_mill_runs_on_the_reference_stl_drum() {
     let cp = dir.path().join("cp.json");
     // The lab mill on its STL drum for a few hundred steps, with a snapshot and a checkpoint.
     let lab = |more: &[&str]| -> Vec<String> {
-        let base =
-            ["dem", "mill", "--drum-stl", stl, "--rolling", "liggghts", "--settle-s", "0.002", "--warmup-revs", "0"];
+        let base = [
+            "dem",
+            "mill",
+            "--drum-stl",
+            stl,
+            "--rolling",
+            "liggghts",
+            "--settle-s",
+            "0.002",
+            "--warmup-revolutions",
+            "0",
+        ];
         base.iter().chain(more).map(|s| s.to_string()).collect()
     };
     let s = ok_json(&strs(&lab(&[
-        "--measure-revs",
+        "--measure-revolutions",
         "0.002",
         "--quiet",
         "--out",
@@ -345,7 +384,7 @@ fn dem_mill_runs_on_the_reference_stl_drum() {
     assert_eq!(s["n_balls"], 467);
     assert_eq!(s["mill"]["drum_stl"], stl);
     assert_eq!(s["mill"]["drum_stl_triangles"], 1104);
-    assert!(s["mill"].get("lifter_count").is_none(), "{}", s["mill"]);
+    assert!(s["mill"].get("lifters").is_none() && s["mill"].get("liner").is_none(), "{}", s["mill"]);
     assert!(s["power_torque_w"].as_f64().unwrap().is_finite());
     let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["mill"]["drum_stl_triangles"], 1104);
@@ -353,18 +392,19 @@ fn dem_mill_runs_on_the_reference_stl_drum() {
     let drum = std::fs::read_to_string(out.join("vtk/drum_00000.vtu")).unwrap();
     assert!(drum.contains("NumberOfCells=\"1104\""), "{}", &drum[..300]);
     // The run continues from its checkpoint; the analytic drum is another mill.
-    let r = ok_json(&strs(&lab(&["--measure-revs", "0.001", "--quiet", "--resume", cp.to_str().unwrap()])));
+    let r = ok_json(&strs(&lab(&["--measure-revolutions", "0.001", "--quiet", "--resume", cp.to_str().unwrap()])));
     assert_eq!(r["resumed_at_s"], s["simulated_s"]);
-    let analytic: Vec<String> = ["dem", "mill", "--settle-s", "0.002", "--warmup-revs", "0", "--rolling", "liggghts"]
-        .iter()
-        .chain(&["--measure-revs", "0.001", "--quiet", "--resume", cp.to_str().unwrap()])
-        .map(|s| s.to_string())
-        .collect();
+    let analytic: Vec<String> =
+        ["dem", "mill", "--settle-s", "0.002", "--warmup-revolutions", "0", "--rolling", "liggghts"]
+            .iter()
+            .chain(&["--measure-revolutions", "0.001", "--quiet", "--resume", cp.to_str().unwrap()])
+            .map(|s| s.to_string())
+            .collect();
     let e = fails(&strs(&analytic));
     assert!(e.contains("drum"), "{e}");
     // Lifter options do not go with an STL drum.
-    let e = fails(&strs(&lab(&["--measure-revs", "0.001", "--lifter-count", "4"])));
-    assert!(e.contains("--lifter"), "{e}");
+    let e = fails(&strs(&lab(&["--measure-revolutions", "0.001", "--lifters", "4"])));
+    assert!(e.contains("--lifters") && e.contains("leave out the liner keys"), "{e}");
 
     // `dem run` with `drum_stl` relative to the config file, its scale, and its errors.
     std::fs::create_dir_all(dir.path().join("meshes")).unwrap();

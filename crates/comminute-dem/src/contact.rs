@@ -144,6 +144,7 @@ pub enum NormalModel {
 
 /// Rolling friction (M-36): a constant directional torque.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum RollingModel {
     /// No rolling friction.
     None,

@@ -52,7 +52,32 @@ pub enum Liner {
     },
 }
 
+/// The kind of a liner, as a configuration names it (`liner = "square"`, `--liner square`): the
+/// shape without its dimensions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum LinerKind {
+    /// Square bars (by default 8 bars 10 mm high and 10 mm wide, the reference geometry), the
+    /// first at +x: [`Liner::SquareLifters`].
+    Square,
+    /// A smooth shell: [`Liner::Smooth`].
+    Smooth,
+    /// Trapezoidal bars of a given face angle between a side and the shell tangent:
+    /// [`Liner::Lifters`].
+    Trapezoid,
+}
+
 impl Liner {
+    /// The kind of this liner (a [`Liner::Lifters`] of 90 degrees is still `Trapezoid`).
+    pub fn kind(&self) -> LinerKind {
+        match self {
+            Liner::Smooth => LinerKind::Smooth,
+            Liner::SquareLifters { .. } => LinerKind::Square,
+            Liner::Lifters { .. } => LinerKind::Trapezoid,
+        }
+    }
+
     /// The number of bars and their cross-section (`None` for a smooth shell).
     pub fn bars(&self) -> Option<(usize, LifterBar)> {
         match *self {
@@ -233,6 +258,170 @@ impl Default for MillSpec {
             threads: 1,
             allow_large: false,
         }
+    }
+}
+
+/// A value of a [`MillSpec`] that [`MillSpec::validate`] refuses: the key the user writes it
+/// under (in a `[mill]` table, and as the flag of `comminute dem mill` with `-` for `_`; e.g.
+/// `speed_fraction`, `lifter_height_mm`, `ball_sizes_mm[1]`, `ball.young_gpa`), the value in the
+/// key's units, and why. The configuration readers put the file (and the table) in front of
+/// the key.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InvalidMillKey {
+    /// The key, as the user writes it.
+    pub key: String,
+    /// The value, in the key's units.
+    pub value: String,
+    /// What is wrong with it.
+    pub message: String,
+}
+
+impl InvalidMillKey {
+    /// The flag of `comminute dem mill` that sets the key (`--speed-fraction`), if one does.
+    pub fn flag(&self) -> Option<String> {
+        let key = self.key.split('[').next().unwrap_or(&self.key);
+        (!key.contains('.')).then(|| format!("--{}", key.replace('_', "-")))
+    }
+}
+
+impl std::fmt::Display for InvalidMillKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.flag() {
+            Some(flag) => write!(f, "{} ({flag}) = {}: {}", self.key, self.value, self.message),
+            None => write!(f, "{} = {}: {}", self.key, self.value, self.message),
+        }
+    }
+}
+
+impl std::error::Error for InvalidMillKey {}
+
+/// The largest speed of a mill, as a fraction of critical (exclusive).
+pub const MAX_SPEED_FRACTION: f64 = 2.0;
+
+/// The largest ball filling J (exclusive): above it the balls of a bed at rest do not fit below
+/// the axis with room to move.
+pub const MAX_BALL_FILLING: f64 = 0.6;
+
+/// The largest friction coefficient (static or rolling) a mill accepts (exclusive).
+pub const MAX_FRICTION: f64 = 10.0;
+
+impl MillSpec {
+    /// Checks every field, naming the user's key of the first that is invalid: the diameter
+    /// and length (`diameter_m`, `length_m`: positive), the speed (`speed_fraction` in (0, 2)),
+    /// the filling (`ball_filling` in (0, 0.6)) and the bed's porosity (`bed_porosity` in
+    /// [0, 1)), the balls (`ball_mm`, or `ball_sizes_mm[k]` and `ball_mass_fractions` of a mix
+    /// as [`validate_ball_sizes`] checks them: positive, smaller than half the mill's diameter),
+    /// the liner (`lifters` from 1 to [`comminute_core::limits::MAX_LIFTERS`],
+    /// `lifter_height_mm` and `lifter_width_mm` positive, `lifter_face_angle_deg` in (0, 90]),
+    /// `periodic` not with a drum mesh, the materials (`ball.young_gpa`, `ball.poisson`,
+    /// `ball.density_kg_m3` and the same of `wall`), the contact (`restitution` in (0, 1],
+    /// `mu_s` and `mu_r` in [0, 10)), the time step (`dt_s` positive when given), the durations
+    /// (`settle_s` and `warmup_revolutions` >= 0, `measure_revolutions` > 0), `cutoff_j` > 0
+    /// and `threads` >= 1. Whether the run fits in the step and particle limits is checked when
+    /// the mill is built ([`MillSpec::build`], [`MillSpec::checked_phases`]).
+    pub fn check_keys(&self) -> std::result::Result<(), InvalidMillKey> {
+        let bad = |key: &str, value: String, message: &str| {
+            Err(InvalidMillKey { key: key.to_string(), value, message: message.to_string() })
+        };
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 { Ok(()) } else { bad(key, v.to_string(), "must be a positive number") }
+        };
+        let at_least_zero = |key: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 { Ok(()) } else { bad(key, v.to_string(), "must be a number >= 0") }
+        };
+        let open = |key: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && v > lo && v < hi {
+                Ok(())
+            } else {
+                bad(key, v.to_string(), &format!("must lie in ({lo}, {hi})"))
+            }
+        };
+        positive("diameter_m", self.diameter_m)?;
+        positive("length_m", self.length_m)?;
+        open("speed_fraction", self.speed_fraction, 0.0, MAX_SPEED_FRACTION)?;
+        open("ball_filling", self.filling, 0.0, MAX_BALL_FILLING)?;
+        if !(self.bed_porosity.is_finite() && (0.0..1.0).contains(&self.bed_porosity)) {
+            return bad("bed_porosity", self.bed_porosity.to_string(), "must lie in [0, 1)");
+        }
+        let half = 0.5 * self.diameter_m;
+        let too_large = "balls must be smaller than half the mill diameter";
+        if self.ball_sizes.is_empty() {
+            let d_mm = self.ball_diameter_m * 1e3;
+            positive("ball_mm", d_mm)?;
+            if self.ball_diameter_m >= half {
+                return bad("ball_mm", d_mm.to_string(), too_large);
+            }
+        } else {
+            for (k, b) in self.ball_sizes.iter().enumerate() {
+                let (key, d_mm) = (format!("ball_sizes_mm[{k}]"), b.diameter_m * 1e3);
+                if !(d_mm.is_finite() && d_mm > 0.0) {
+                    return bad(&key, d_mm.to_string(), "the diameter must be positive");
+                }
+                if b.diameter_m >= half {
+                    return bad(&key, d_mm.to_string(), too_large);
+                }
+            }
+            if let Err(e) = validate_ball_sizes(&self.ball_sizes) {
+                let fractions: Vec<String> = self.ball_sizes.iter().map(|b| b.mass_fraction.to_string()).collect();
+                return bad("ball_mass_fractions", format!("[{}]", fractions.join(", ")), &e.to_string());
+            }
+        }
+        if let Some((count, bar)) = self.liner.bars() {
+            let max = comminute_core::limits::MAX_LIFTERS;
+            if count == 0 {
+                return bad("lifters", "0".into(), "a liner with lifter bars needs at least one");
+            }
+            if count > max {
+                return bad("lifters", count.to_string(), &format!("is above the limit of {max}"));
+            }
+            positive("lifter_height_mm", bar.height_m * 1e3)?;
+            positive("lifter_width_mm", bar.top_width_m * 1e3)?;
+            let a = bar.face_angle_deg;
+            if !(a.is_finite() && a > 0.0 && a <= 90.0) {
+                return bad("lifter_face_angle_deg", a.to_string(), "must lie in (0, 90]");
+            }
+        }
+        if self.periodic && self.drum_mesh.is_some() {
+            return bad(
+                "periodic",
+                "true".into(),
+                "a periodic mill runs the analytic drum (an STL drum's open ends are edges, not a continuing shell)",
+            );
+        }
+        for (name, m) in [("ball", &self.ball), ("wall", &self.wall)] {
+            positive(&format!("{name}.young_gpa"), m.young_pa * 1e-9)?;
+            if !(m.poisson.is_finite() && m.poisson > -1.0 && m.poisson <= 0.5) {
+                return bad(&format!("{name}.poisson"), m.poisson.to_string(), "must lie in (-1, 0.5]");
+            }
+            positive(&format!("{name}.density_kg_m3"), m.density_kg_m3)?;
+        }
+        if !(self.restitution.is_finite() && self.restitution > 0.0 && self.restitution <= 1.0) {
+            return bad("restitution", self.restitution.to_string(), "must lie in (0, 1]");
+        }
+        for (key, v) in [("mu_s", self.mu_s), ("mu_r", self.mu_r)] {
+            if !(v.is_finite() && (0.0..MAX_FRICTION).contains(&v)) {
+                return bad(key, v.to_string(), &format!("must lie in [0, {MAX_FRICTION})"));
+            }
+        }
+        if let Some(dt) = self.dt_s
+            && !(dt.is_finite() && dt > 0.0)
+        {
+            return bad("dt_s", format!("{dt} s"), "the time step must be a positive, finite number of seconds");
+        }
+        at_least_zero("settle_s", self.settle_s)?;
+        at_least_zero("warmup_revolutions", self.warmup_revolutions)?;
+        positive("measure_revolutions", self.measure_revolutions)?;
+        positive("cutoff_j", self.cutoff_j)?;
+        if self.threads == 0 {
+            return bad("threads", "0".into(), "must be at least 1");
+        }
+        Ok(())
+    }
+
+    /// [`MillSpec::check_keys`] as this crate's error (the message names the key, the flag and
+    /// the value), which [`MillSpec::build`] (and so every run) calls first.
+    pub fn validate(&self) -> Result<()> {
+        self.check_keys().map_err(|e| invalid(e.to_string()))
     }
 }
 
@@ -511,6 +700,7 @@ impl MillSpec {
     /// them at its neighbour builds, and they keep their ids ([`World::id`]: the order of
     /// insertion), by which collision events and [`World::indices_by_id`] name them.
     pub fn build(&self) -> Result<World> {
+        self.validate()?;
         let counts = self.ball_counts()?;
         let bb = PairParams::mix(
             &self.ball,

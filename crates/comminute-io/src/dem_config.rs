@@ -93,8 +93,8 @@ use glam::DVec3;
 use serde::Deserialize;
 
 use crate::error::IoError;
-use crate::pbm_config::{check_version, key_err, parse_toml, read_text};
-use crate::simulate_config::{MillToml, RollingToml};
+use crate::simulate_config::MillToml;
+use crate::toml_util::{check_version, key_err, parse_toml, read_text};
 
 fn d_fraction() -> f64 {
     0.2
@@ -127,7 +127,7 @@ pub struct RunToml {
     #[serde(default = "d_cutoff")]
     pub cutoff_j: f64,
     /// Gravity (m/s2).
-    #[serde(deserialize_with = "crate::pbm_config::vec3", default = "d_gravity")]
+    #[serde(deserialize_with = "crate::toml_util::vec3", default = "d_gravity")]
     pub gravity_m_s2: [f64; 3],
     /// Threads.
     #[serde(default = "d_threads")]
@@ -162,8 +162,8 @@ fn d_mu_s() -> f64 {
 fn d_mu_r() -> f64 {
     0.28
 }
-fn d_rolling() -> RollingToml {
-    RollingToml::Edem
+fn d_rolling() -> RollingModel {
+    RollingModel::Edem
 }
 
 /// `[contact]`.
@@ -186,9 +186,9 @@ pub struct ContactToml {
     /// Rolling friction.
     #[serde(default = "d_mu_r")]
     pub mu_r: f64,
-    /// Rolling model.
-    #[serde(default = "d_rolling")]
-    pub rolling: RollingToml,
+    /// Rolling model (`edem`, `liggghts`, `epsd2` or `none`).
+    #[serde(default = "d_rolling", with = "crate::toml_util::rolling_model")]
+    pub rolling: RollingModel,
     /// Clip the normal force at zero.
     #[serde(default)]
     pub clip_normal: bool,
@@ -264,13 +264,13 @@ pub struct ParticleToml {
     /// Diameter (mm).
     pub diameter_mm: f64,
     /// Centre (m).
-    #[serde(deserialize_with = "crate::pbm_config::vec3")]
+    #[serde(deserialize_with = "crate::toml_util::vec3")]
     pub position_m: [f64; 3],
     /// Velocity (m/s).
-    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
+    #[serde(deserialize_with = "crate::toml_util::vec3", default)]
     pub velocity_m_s: [f64; 3],
     /// Angular velocity (rad/s).
-    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
+    #[serde(deserialize_with = "crate::toml_util::vec3", default)]
     pub omega_rad_s: [f64; 3],
 }
 
@@ -325,12 +325,12 @@ pub struct SceneBreakageConfig {
 
 impl SceneBreakageConfig {
     /// The breakage of `scene`; `path` names the config in errors and is the base of a relative
-    /// `material_file`; `user_materials` are searched before the built-in library.
+    /// `material_file`; the breakage material is looked up in `materials`.
     pub fn resolve(
         &self,
         path: &Path,
         scene: &SceneSpec,
-        user_materials: &[comminute_core::Material],
+        materials: &crate::materials::MaterialLibrary,
     ) -> Result<SceneBreakage, IoError> {
         let b = &self.toml;
         let keys = crate::ore_config::OreModelKeys {
@@ -343,7 +343,7 @@ impl SceneBreakageConfig {
             criterion: b.criterion,
             threshold_j_kg: b.threshold_j_kg,
         };
-        let ore = crate::ore_config::ore_model(path, "breakage", &keys, user_materials)?;
+        let ore = crate::ore_config::ore_model(path, "breakage", &keys, materials)?;
         let cutoff_m = 1e-3 * crate::dwt_config::positive(path, "breakage.cutoff_mm", b.cutoff_mm)?;
         let breakable: Vec<f64> =
             scene.particles.iter().filter(|p| self.materials.contains(&p.material)).map(|p| 2.0 * p.radius_m).collect();
@@ -388,10 +388,10 @@ pub struct SceneMeshToml {
     #[serde(default = "d_one")]
     pub stl_scale_m_per_unit: f64,
     /// Where the mesh's own origin lies at time 0 (m).
-    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
+    #[serde(deserialize_with = "crate::toml_util::vec3", default)]
     pub offset_m: [f64; 3],
     /// Translation velocity (m/s).
-    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
+    #[serde(deserialize_with = "crate::toml_util::vec3", default)]
     pub velocity_m_s: [f64; 3],
 }
 
@@ -404,13 +404,13 @@ fn d_one() -> f64 {
 #[serde(deny_unknown_fields)]
 pub struct PlaneToml {
     /// A point of the plane (m).
-    #[serde(deserialize_with = "crate::pbm_config::vec3")]
+    #[serde(deserialize_with = "crate::toml_util::vec3")]
     pub point_m: [f64; 3],
     /// Normal, towards the particles.
-    #[serde(deserialize_with = "crate::pbm_config::vec3")]
+    #[serde(deserialize_with = "crate::toml_util::vec3")]
     pub normal: [f64; 3],
     /// Translation velocity (m/s).
-    #[serde(deserialize_with = "crate::pbm_config::vec3", default)]
+    #[serde(deserialize_with = "crate::toml_util::vec3", default)]
     pub velocity_m_s: [f64; 3],
 }
 
@@ -475,36 +475,16 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
         if raw.breakage.is_some() {
             return Err(key_err(path, "breakage", "is for scenes: a mill's ore charge is its [ore] table"));
         }
+        // `ball_mm` and the liner keys have defaults, so whether they were written is read off
+        // the table itself.
         m.validate(path, "mill")?;
-        // `ball_mm` has a default, so whether it was written is read off the table itself.
         let table: toml::Table = parse_toml(path, text)?;
-        if m.ball_sizes_mm.is_some()
-            && table.get("mill").and_then(toml::Value::as_table).is_some_and(|t| t.contains_key("ball_mm"))
-        {
-            return Err(key_err(path, "mill.ball_mm", "give either ball_mm or ball_sizes_mm (a mix), not both"));
+        if let Some(t) = table.get("mill").and_then(toml::Value::as_table) {
+            m.check_written(path, "mill", t)?;
         }
         let mut m = m;
         if let Some(stl) = &m.drum_stl {
-            const LINER_KEYS: [&str; 6] = [
-                "liner",
-                "lifters",
-                "lifter_height_mm",
-                "lifter_width_mm",
-                "lifter_top_width_mm",
-                "lifter_face_angle_deg",
-            ];
-            if let Some(k) = table
-                .get("mill")
-                .and_then(toml::Value::as_table)
-                .and_then(|t| LINER_KEYS.iter().find(|k| t.contains_key(**k)))
-            {
-                return Err(key_err(
-                    path,
-                    &format!("mill.{k}"),
-                    "an STL drum (drum_stl) has its own shell and lifters: leave out the liner keys",
-                ));
-            }
-            m.drum_stl = Some(crate::pbm_config::relative_to(path, stl));
+            m.drum_stl = Some(crate::toml_util::relative_to(path, stl));
         }
         if let Some(ore) = raw.ore {
             return Ok(DemConfig::OreMill(m, Box::new(ore)));
@@ -541,7 +521,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
     if run.threads == 0 {
         return Err(key_err(path, "run.threads", "must be at least 1"));
     }
-    crate::pbm_config::bounded_count(path, "run.threads", run.threads, comminute_core::limits::MAX_THREADS)?;
+    crate::toml_util::bounded_count(path, "run.threads", run.threads, comminute_core::limits::MAX_THREADS)?;
     let contact = raw.contact.unwrap_or(ContactToml {
         model: ContactModelToml::HertzMindlin,
         kn_n_per_m: None,
@@ -659,7 +639,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
             if !(scale.is_finite() && scale > 0.0) {
                 return Err(key_err(path, &key("stl_scale_m_per_unit"), format!("must be positive, got {scale}")));
             }
-            let file = crate::pbm_config::relative_to(path, &m.stl);
+            let file = crate::toml_util::relative_to(path, &m.stl);
             let bytes = std::fs::read(&file)
                 .map_err(|e| key_err(path, &key("stl"), format!("cannot read {}: {e}", file.display())))?;
             let mesh = TriMesh::from_stl_bytes(&bytes, scale)
@@ -704,12 +684,7 @@ pub fn parse_dem_config(path: &Path, text: &str) -> Result<DemConfig, IoError> {
             mu_s: contact.mu_s,
             mu_r: contact.mu_r,
             normal,
-            rolling: match contact.rolling {
-                RollingToml::Edem => RollingModel::Edem,
-                RollingToml::Liggghts => RollingModel::Liggghts,
-                RollingToml::Epsd2 => RollingModel::Epsd2,
-                RollingToml::None => RollingModel::None,
-            },
+            rolling: contact.rolling,
             clip_normal: contact.clip_normal,
             gravity: finite3("run.gravity_m_s2", run.gravity_m_s2)?,
             dt_s: run.dt_s,
@@ -794,7 +769,7 @@ mod tests {
         }
         assert!(!plain.periodic && !plain.cache_key().contains("periodic"));
         match mill("rolling = \"epsd2\"\n").unwrap() {
-            DemConfig::Mill(m) => assert_eq!(m.rolling, crate::simulate_config::RollingToml::Epsd2),
+            DemConfig::Mill(m) => assert_eq!(m.rolling, RollingModel::Epsd2),
             other => panic!("{other:?}"),
         }
         // One size in a list needs no fraction.
@@ -804,7 +779,7 @@ mod tests {
         match read_dem_config(&example).unwrap() {
             DemConfig::Mill(m) => {
                 assert_eq!(m.ball_sizes_mm, Some(vec![40.0, 30.0, 20.0]));
-                assert_eq!(m.liner, crate::simulate_config::LinerToml::Trapezoid);
+                assert_eq!(m.liner, crate::simulate_config::LinerKind::Trapezoid);
             }
             other => panic!("{other:?}"),
         }
@@ -885,7 +860,7 @@ mod tests {
             DemConfig::Scene(s, Some(b)) => (s, b),
             other => panic!("{other:?}"),
         };
-        let r = b.resolve(path, &scene, &[]).unwrap();
+        let r = b.resolve(path, &scene, &crate::materials::MaterialLibrary::builtin()).unwrap();
         assert_eq!(r.materials, vec![1]);
         assert_eq!(r.ore.material.name, "copper_ore");
         assert_eq!(r.ore.alpha, 0.8);
@@ -899,7 +874,18 @@ mod tests {
         // A user's material of the same name is taken before the built-in one.
         let mut mine = comminute_core::material::builtin_material("copper_ore").unwrap();
         mine.e_inf_j_kg = 1.0;
-        assert_eq!(b.resolve(path, &scene, &[mine]).unwrap().ore.material.e_inf_j_kg, 1.0);
+        assert_eq!(
+            b.resolve(
+                path,
+                &scene,
+                &crate::materials::MaterialLibrary::builtin().with_materials(Path::new("mine.toml"), vec![mine])
+            )
+            .unwrap()
+            .ore
+            .material
+            .e_inf_j_kg,
+            1.0
+        );
         for (body, key) in [
             (text.replace("materials = [\"ore\"]", "materials = [\"rock\"]"), "breakage.materials[0]"),
             (text.replace("materials = [\"ore\"]", "materials = [\"ore\", \"ore\"]"), "breakage.materials[1]"),
@@ -923,7 +909,9 @@ mod tests {
             ),
         ] {
             let e = match parse_dem_config(path, &body).unwrap() {
-                DemConfig::Scene(s, Some(b)) => b.resolve(path, &s, &[]).map(|_| ()),
+                DemConfig::Scene(s, Some(b)) => {
+                    b.resolve(path, &s, &crate::materials::MaterialLibrary::builtin()).map(|_| ())
+                }
                 other => panic!("{other:?}"),
             };
             if key.is_empty() {

@@ -56,7 +56,8 @@ use comminute_dem::dwt::DropWeightOptions;
 use serde::Deserialize;
 
 use crate::error::IoError;
-use crate::pbm_config::{check_version, key_err, parse_toml, read_text};
+use crate::materials::MaterialLibrary;
+use crate::toml_util::{check_version, key_err, parse_toml, read_text};
 
 /// The embedded default of `comminute dwt simulate` (24 tests, a few seconds in release).
 pub const DEFAULT_DWT_TOML: &str = r#"# comminute dwt simulate: embedded default.
@@ -239,8 +240,8 @@ impl DwtConfig {
 
 /// Reads and validates a drop-weight series configuration; `user_materials` (from
 /// `--materials`) are searched before the built-in library.
-pub fn read_dwt_config(path: &Path, user_materials: &[Material]) -> Result<DwtConfig, IoError> {
-    parse_dwt_config(path, &read_text(path)?, user_materials)
+pub fn read_dwt_config(path: &Path, materials: &MaterialLibrary) -> Result<DwtConfig, IoError> {
+    parse_dwt_config(path, &read_text(path)?, materials)
 }
 
 pub(crate) fn positive(path: &Path, key: &str, v: f64) -> Result<f64, IoError> {
@@ -259,32 +260,24 @@ pub(crate) fn poisson(path: &Path, key: &str, v: f64) -> Result<f64, IoError> {
     }
 }
 
-/// The material `name`: from `material_file` (relative to the config `path`) when given, else
-/// the user's materials, else the built-in library.
+/// The material `name` of the table `table`: looked up in `materials` with the configuration's
+/// own `material_file` (relative to the config `path`), when given, searched first.
 pub(crate) fn find_material(
     path: &Path,
     table: &str,
     name: &str,
     material_file: Option<&Path>,
-    user: &[Material],
+    materials: &MaterialLibrary,
 ) -> Result<Material, IoError> {
-    if let Some(f) = material_file {
-        let file = crate::pbm_config::relative_to(path, f);
-        let list = crate::material_toml::read_materials(&file)?;
-        let names: Vec<String> = list.iter().map(|m| m.name.clone()).collect();
-        return list.into_iter().find(|m| m.name == name).ok_or_else(|| {
-            key_err(
-                path,
-                &format!("{table}.material"),
-                format!("no material '{name}' in {} (it defines: {})", file.display(), names.join(", ")),
-            )
-        });
-    }
-    if let Some(m) = user.iter().find(|m| m.name == name) {
-        return Ok(m.clone());
-    }
-    comminute_core::material::builtin_material(name)
-        .map_err(|e| key_err(path, &format!("{table}.material"), e.to_string()))
+    let with_file;
+    let lib = match material_file {
+        Some(f) => {
+            with_file = materials.with_file(&crate::toml_util::relative_to(path, f))?;
+            &with_file
+        }
+        None => materials,
+    };
+    lib.get(name).map_err(|e| key_err(path, &format!("{table}.material"), e.to_string()))
 }
 
 /// JK A, b (M-1) of `[ore] jk`, or the material's.
@@ -351,11 +344,11 @@ pub(crate) fn criterion(
 /// Parses and validates a drop-weight series configuration; `path` names the file in errors
 /// and is the base of a relative `material_file`; `user_materials` are searched before the
 /// built-in library.
-pub fn parse_dwt_config(path: &Path, text: &str, user_materials: &[Material]) -> Result<DwtConfig, IoError> {
+pub fn parse_dwt_config(path: &Path, text: &str, materials: &MaterialLibrary) -> Result<DwtConfig, IoError> {
     let raw: DwtToml = parse_toml(path, text)?;
     check_version(path, raw.version)?;
     let o = &raw.ore;
-    let mut material = find_material(path, "ore", &o.material, o.material_file.as_deref(), user_materials)?;
+    let mut material = find_material(path, "ore", &o.material, o.material_file.as_deref(), materials)?;
     let jk = jk_model(path, "ore", o.jk, &material)?;
     let alpha = king_alpha(path, "ore", o.king_alpha, &material)?;
     let young = positive(path, "ore.young_gpa", o.young_gpa.unwrap_or(60.0))?;
@@ -403,7 +396,7 @@ pub fn parse_dwt_config(path: &Path, text: &str, user_materials: &[Material]) ->
     if repeats == 0 {
         return Err(key_err(path, "test.repeats", "must be at least 1"));
     }
-    crate::pbm_config::bounded_count(path, "test.repeats", repeats, comminute_core::limits::MAX_REPEATS)?;
+    crate::toml_util::bounded_count(path, "test.repeats", repeats, comminute_core::limits::MAX_REPEATS)?;
     let mut distinct = ecs.clone();
     distinct.sort_by(f64::total_cmp);
     distinct.dedup();
@@ -421,13 +414,13 @@ pub fn parse_dwt_config(path: &Path, text: &str, user_materials: &[Material]) ->
     if classes_per_octave == 0 {
         return Err(key_err(path, "test.classes_per_octave", "must be at least 1"));
     }
-    crate::pbm_config::bounded_count(
+    crate::toml_util::bounded_count(
         path,
         "test.classes_per_octave",
         classes_per_octave,
         comminute_core::limits::MAX_CLASSES_PER_OCTAVE,
     )?;
-    let placement_tries = crate::pbm_config::bounded_count(
+    let placement_tries = crate::toml_util::bounded_count(
         path,
         "test.placement_tries",
         t.placement_tries.unwrap_or(20),
@@ -470,7 +463,7 @@ mod tests {
     use super::*;
 
     fn parse(text: &str) -> Result<DwtConfig, IoError> {
-        parse_dwt_config(Path::new("c.toml"), text, &[])
+        parse_dwt_config(Path::new("c.toml"), text, &MaterialLibrary::builtin())
     }
 
     #[test]
@@ -516,13 +509,17 @@ mod tests {
         std::fs::write(dir.path().join("ore.toml"), ore).unwrap();
         let text = "version = 1\n[ore]\nmaterial = \"my_ore\"\nmaterial_file = \"ore.toml\"\n\
                     [test]\nsizes_mm = [10]\necs_kwh_t = [0.5, 2]\nrepeats = 2\n";
-        let c = parse_dwt_config(&dir.path().join("c.toml"), text, &[]).unwrap();
+        let c = parse_dwt_config(&dir.path().join("c.toml"), text, &MaterialLibrary::builtin()).unwrap();
         assert_eq!(c.jk, JkT10 { a_pct: 58.0, b_t_per_kwh: 0.9 });
         assert_eq!(c.options.ore.alpha, 0.9);
         assert_eq!(c.options.ore_elastic.density_kg_m3, 2750.0);
-        let e = parse_dwt_config(&dir.path().join("c.toml"), &text.replace("\"my_ore\"", "\"gold\""), &[])
-            .unwrap_err()
-            .to_string();
+        let e = parse_dwt_config(
+            &dir.path().join("c.toml"),
+            &text.replace("\"my_ore\"", "\"gold\""),
+            &MaterialLibrary::builtin(),
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("ore.material") && e.contains("gold") && e.contains("my_ore"), "{e}");
     }
 

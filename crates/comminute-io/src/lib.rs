@@ -28,11 +28,13 @@ pub mod dwt_config;
 pub mod error;
 pub mod labdata;
 pub mod material_toml;
+pub mod materials;
 pub mod ore_config;
 pub mod outdir;
 pub mod pbm_config;
 pub mod simulate_config;
 pub mod table;
+pub mod toml_util;
 pub mod vtk;
 
 pub use error::IoError;

@@ -138,7 +138,7 @@ impl From<MaterialToml> for Material {
 
 /// Parses a material TOML document (see the module doc); `path` is used in messages.
 pub fn parse_materials(path: &Path, text: &str) -> Result<Vec<Material>, IoError> {
-    let file: MaterialFile = crate::pbm_config::parse_toml(path, text)?;
+    let file: MaterialFile = crate::toml_util::parse_toml(path, text)?;
     if file.version != 1 {
         return Err(IoError::Toml {
             path: path.to_path_buf(),
@@ -154,7 +154,7 @@ pub fn parse_materials(path: &Path, text: &str) -> Result<Vec<Material>, IoError
         let mat: Material = m.into();
         mat.validate().map_err(|e| {
             let (key, e) = user_key(e);
-            crate::pbm_config::key_err(path, &format!("material[{k}].{key}"), format!("(material '{name}') {e}"))
+            crate::toml_util::key_err(path, &format!("material[{k}].{key}"), format!("(material '{name}') {e}"))
         })?;
         out.push(mat);
     }
@@ -201,7 +201,7 @@ fn user_key(e: CoreError) -> (String, CoreError) {
 
 /// Reads the materials of a TOML file.
 pub fn read_materials(path: &Path) -> Result<Vec<Material>, IoError> {
-    parse_materials(path, &crate::pbm_config::read_text(path)?)
+    parse_materials(path, &crate::toml_util::read_text(path)?)
 }
 
 #[cfg(test)]

@@ -38,7 +38,6 @@
 use std::path::{Path, PathBuf};
 
 use comminute_breakage::t10::TavaresT10;
-use comminute_core::Material;
 use comminute_dem::breakage::{OreSpec, T10Energy, T10Model};
 use comminute_dem::contact::ElasticMaterial;
 use comminute_dem::mill::MillSpec;
@@ -47,7 +46,8 @@ use serde::Deserialize;
 
 use crate::dwt_config::{CriterionToml, JkToml, criterion, find_material, jk_model, king_alpha, poisson, positive};
 use crate::error::IoError;
-use crate::pbm_config::{bounded_count, key_err};
+use crate::materials::MaterialLibrary;
+use crate::toml_util::{bounded_count, key_err};
 use comminute_core::limits;
 
 /// The t10 model of `[ore] t10`.
@@ -141,9 +141,9 @@ pub(crate) fn ore_model(
     path: &Path,
     table: &str,
     o: &OreModelKeys<'_>,
-    user_materials: &[Material],
+    materials: &MaterialLibrary,
 ) -> Result<OreSpec, IoError> {
-    let mut material = find_material(path, table, o.material, o.material_file, user_materials)?;
+    let mut material = find_material(path, table, o.material, o.material_file, materials)?;
     let scale = positive(path, &format!("{table}.fracture_energy_scale"), o.fracture_energy_scale.unwrap_or(1.0))?;
     material.e_inf_j_kg *= scale;
     let t10 = match o.t10 {
@@ -191,7 +191,7 @@ pub fn ore_mill_spec(
     path: &Path,
     ore: &OreMillToml,
     mill: MillSpec,
-    user_materials: &[Material],
+    materials: &MaterialLibrary,
 ) -> Result<OreMillSpec, IoError> {
     let o = ore;
     let model = OreModelKeys {
@@ -204,7 +204,7 @@ pub fn ore_mill_spec(
         criterion: o.criterion,
         threshold_j_kg: o.threshold_j_kg,
     };
-    let OreSpec { mut material, t10, alpha, criterion } = ore_model(path, "ore", &model, user_materials)?;
+    let OreSpec { mut material, t10, alpha, criterion } = ore_model(path, "ore", &model, materials)?;
     let young = match o.young_gpa {
         Some(e) => 1e9 * positive(path, "ore.young_gpa", e)?,
         None => mill.ball.young_pa * 60.0 / 210.0,
@@ -312,8 +312,8 @@ mod tests {
              powder_filling = 0.6\ncutoff_mm = 1.5\ngrind_s = 0.5\n{extra}"
         );
         let path = Path::new("mill.toml");
-        let doc: Doc = crate::pbm_config::parse_toml(path, &text)?;
-        ore_mill_spec(path, &doc.ore, MillSpec::default(), &[])
+        let doc: Doc = crate::toml_util::parse_toml(path, &text)?;
+        ore_mill_spec(path, &doc.ore, MillSpec::default(), &MaterialLibrary::builtin())
     }
 
     #[test]
@@ -349,8 +349,10 @@ mod tests {
         struct Doc {
             ore: OreMillToml,
         }
-        let doc: Doc = crate::pbm_config::parse_toml(Path::new("m.toml"), text).unwrap();
-        let e = ore_mill_spec(Path::new("m.toml"), &doc.ore, MillSpec::default(), &[]).unwrap_err().to_string();
+        let doc: Doc = crate::toml_util::parse_toml(Path::new("m.toml"), text).unwrap();
+        let e = ore_mill_spec(Path::new("m.toml"), &doc.ore, MillSpec::default(), &MaterialLibrary::builtin())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("sum to 1"), "{e}");
     }
 }

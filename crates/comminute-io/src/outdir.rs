@@ -390,7 +390,7 @@ pub fn verify(dir: &Path) -> Result<Manifest, IoError> {
 fn cut_list(names: &[String]) -> String {
     let mut v: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
     v.sort_unstable();
-    let shown: Vec<String> = v.iter().take(3).map(|s| format!("'{}'", crate::pbm_config::cut(s))).collect();
+    let shown: Vec<String> = v.iter().take(3).map(|s| format!("'{}'", crate::toml_util::cut(s))).collect();
     if v.len() > 3 { format!("{} and {} more", shown.join(", "), v.len() - 3) } else { shown.join(", ") }
 }
 

@@ -25,22 +25,21 @@
 //! times_min = [0.5, 1, 2, 4, 8, 16]
 //! ```
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use comminute_breakage::energy::body_breakage_matrix;
 use comminute_breakage::matrix::{BreakageMatrix, KlimpelAustin, NormalisedBreakage};
 use comminute_breakage::tfamily::{IncompleteBetaFamily, KingFamily};
-use comminute_core::{Material, SieveSeries};
+use comminute_core::SieveSeries;
 use comminute_pbm::selection::{AgSag, Austin, HerbstSpecific, PowerLaw, Selection, Table};
 use serde::Deserialize;
 
 use crate::error::IoError;
+use crate::materials::MaterialLibrary;
+use crate::toml_util::{bounded_count, check_finite, check_positive, check_version, key_err, parse_toml, read_text};
 
 /// Tolerance on fractions that must sum to one.
 pub const SUM_TOLERANCE: f64 = 1e-6;
-
-/// Looks up a material by name (the CLI passes its user-file-then-built-in search).
-pub type MaterialLookup<'a> = dyn Fn(&str) -> Result<Material, String> + 'a;
 
 /// `[sieves]`.
 #[derive(Debug, Clone, Deserialize)]
@@ -203,164 +202,6 @@ pub struct BatchConfig {
     pub times_s: Vec<f64>,
 }
 
-/// Error helper naming a key (dotted, as the user wrote it: `selection.austin.Lambda`).
-pub fn key_err(path: &Path, key: &str, message: impl Into<String>) -> IoError {
-    IoError::Key { path: path.to_path_buf(), key: key.to_string(), value: None, message: cut_quoted(&message.into()) }
-}
-
-/// Error helper naming a key and the value the user wrote there (cut to [`MAX_SHOWN`]
-/// characters): `FILE: key = value: message`. This is also how an error of a library's
-/// validation (a `CoreError`, `PbmError`, `DemError`) raised after the key was read comes back
-/// to the user: `value_err(path, key, value, err)`.
-pub fn value_err(path: &Path, key: &str, value: impl std::fmt::Display, message: impl std::fmt::Display) -> IoError {
-    IoError::Key {
-        path: path.to_path_buf(),
-        key: key.to_string(),
-        value: Some(cut(&value.to_string())),
-        message: cut_quoted(&message.to_string()),
-    }
-}
-
-/// The longest value shown in a message, in characters; longer ones are cut with an ellipsis.
-pub const MAX_SHOWN: usize = 60;
-
-/// `text` cut to [`MAX_SHOWN`] characters with an ellipsis (and the full length) when longer.
-pub fn cut(text: &str) -> String {
-    let n = text.chars().count();
-    if n <= MAX_SHOWN {
-        text.to_string()
-    } else {
-        format!("{}... ({n} characters)", text.chars().take(MAX_SHOWN).collect::<String>())
-    }
-}
-
-/// `message` with every quoted value ('...' or "...") longer than [`MAX_SHOWN`] cut, and every
-/// line cut to a few times that (a parser's message quotes the offending line of the file).
-pub fn cut_quoted(message: &str) -> String {
-    let mut out = String::with_capacity(message.len().min(4 * MAX_SHOWN));
-    for (k, line) in message.split('\n').enumerate() {
-        if k > 0 {
-            out.push('\n');
-        }
-        let mut rest = line;
-        let mut piece = String::new();
-        while let Some(open) = rest.find(['\'', '"']) {
-            let q = rest.as_bytes()[open] as char;
-            piece.push_str(&rest[..=open]);
-            rest = &rest[open + 1..];
-            match rest.find(q) {
-                Some(close) => {
-                    piece.push_str(&cut(&rest[..close]));
-                    piece.push(q);
-                    rest = &rest[close + 1..];
-                }
-                None => break,
-            }
-        }
-        piece.push_str(rest);
-        if piece.chars().count() > 3 * MAX_SHOWN {
-            let n = piece.chars().count();
-            piece = format!("{}... ({n} characters)", piece.chars().take(3 * MAX_SHOWN).collect::<String>());
-        }
-        out.push_str(&piece);
-    }
-    out
-}
-
-fn check_positive(path: &Path, key: &str, v: f64) -> Result<f64, IoError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(key_err(path, key, format!("must be a positive number, got {v}")))
-    }
-}
-
-fn check_finite(path: &Path, key: &str, v: f64) -> Result<f64, IoError> {
-    if v.is_finite() { Ok(v) } else { Err(key_err(path, key, format!("must be a finite number, got {v}"))) }
-}
-
-/// A count of `key` checked against its limit (`comminute_core::limits`) before anything is
-/// sized by it: `FILE: key = value: ... above the limit of max`.
-pub fn bounded_count(path: &Path, key: &str, value: usize, max: usize) -> Result<usize, IoError> {
-    comminute_core::error::bounded_count(key, value, max)
-        .map_err(|_| value_err(path, key, value, format!("is above the limit of {max}")))
-}
-
-/// Parses TOML into `T`, with the file named in errors. This is the one place configuration
-/// TOML is read, so it also: accepts a UTF-8 byte-order mark (Windows editors write one);
-/// refuses `nan` and `inf` in any float key, naming the key (TOML allows them, no setting
-/// means them); and cuts long values quoted in the parser's messages.
-pub fn parse_toml<T: for<'de> Deserialize<'de>>(path: &Path, text: &str) -> Result<T, IoError> {
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let toml_err = |e: toml::de::Error| IoError::Toml { path: path.to_path_buf(), message: cut_quoted(&e.to_string()) };
-    let table: toml::Table = toml::from_str(text).map_err(toml_err)?;
-    check_floats(path, "", &toml::Value::Table(table))?;
-    toml::from_str(text).map_err(toml_err)
-}
-
-/// Refuses a non-finite float anywhere under `value` (at dotted key `key`).
-fn check_floats(path: &Path, key: &str, value: &toml::Value) -> Result<(), IoError> {
-    match value {
-        toml::Value::Float(x) if !x.is_finite() => {
-            Err(value_err(path, key, x, "must be a finite number (nan and inf are not values of any setting)"))
-        }
-        toml::Value::Array(a) => {
-            a.iter().enumerate().try_for_each(|(k, v)| check_floats(path, &format!("{key}[{k}]"), v))
-        }
-        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| {
-            let sub = if key.is_empty() { k.clone() } else { format!("{key}.{k}") };
-            check_floats(path, &sub, v)
-        }),
-        _ => Ok(()),
-    }
-}
-
-/// Reads a text file (TOML or CSV) with the path in errors: a leading UTF-8 byte-order mark is
-/// dropped, and a byte that is not UTF-8 is reported with its line and column.
-pub fn read_text(path: &Path) -> Result<String, IoError> {
-    let bytes = std::fs::read(path).map_err(|error| IoError::Io { path: path.to_path_buf(), error })?;
-    decode_text(path, bytes)
-}
-
-/// The text of `bytes` read from `path` (see [`read_text`]).
-pub fn decode_text(path: &Path, bytes: Vec<u8>) -> Result<String, IoError> {
-    let bytes = match bytes.strip_prefix(b"\xef\xbb\xbf") {
-        Some(rest) => rest.to_vec(),
-        None => bytes,
-    };
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
-        let before = &e.as_bytes()[..at];
-        let line = 1 + before.iter().filter(|&&b| b == b'\n').count() as u64;
-        let column = 1 + at - before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1);
-        IoError::Csv {
-            path: path.to_path_buf(),
-            line,
-            message: format!(
-                "byte 0x{:02x} at column {column} is not UTF-8 text (save the file as UTF-8)",
-                e.as_bytes()[at]
-            ),
-        }
-    })
-}
-
-/// Deserialises a 3-vector `[x, y, z]` (`position_m`, `gravity_m_s2`, ...), refusing any other
-/// number of components: serde's fixed-size arrays silently drop a fourth.
-pub fn vec3<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
-    let v = Vec::<f64>::deserialize(d)?;
-    <[f64; 3]>::try_from(v.as_slice())
-        .map_err(|_| serde::de::Error::custom(format!("a vector has exactly 3 components [x, y, z], got {}", v.len())))
-}
-
-/// Checks the `version` key.
-pub fn check_version(path: &Path, version: u32) -> Result<(), IoError> {
-    if version == 1 {
-        Ok(())
-    } else {
-        Err(key_err(path, "version", format!("unsupported version {version} (this program reads version = 1)")))
-    }
-}
-
 impl SievesToml {
     /// The sieve series, validated.
     pub fn build(&self, path: &Path, key: &str) -> Result<SieveSeries, IoError> {
@@ -503,7 +344,7 @@ impl BreakageToml {
         path: &Path,
         key: &str,
         sieves: &SieveSeries,
-        lookup: &MaterialLookup<'_>,
+        materials: &MaterialLibrary,
     ) -> Result<(NormalisedBreakage, String), IoError> {
         let n = sieves.n_classes();
         match self {
@@ -527,7 +368,7 @@ impl BreakageToml {
             }
             Self::Material { name, t10_pct, energy_j_kg, ecs_kwh_t, family, alpha } => {
                 let k = format!("{key}.material");
-                let mat = lookup(name).map_err(|e| key_err(path, &format!("{k}.name"), e))?;
+                let mat = materials.get(name).map_err(|e| key_err(path, &format!("{k}.name"), e.to_string()))?;
                 let energy = match (energy_j_kg, ecs_kwh_t) {
                     (Some(e), None) => Some(check_positive(path, &format!("{k}.energy_j_kg"), *e)?),
                     (None, Some(e)) => Some(check_positive(path, &format!("{k}.ecs_kwh_t"), *e)? * 3600.0),
@@ -611,19 +452,19 @@ impl BreakageToml {
 }
 
 /// Reads and validates a batch configuration.
-pub fn read_batch_config(path: &Path, lookup: &MaterialLookup<'_>) -> Result<BatchConfig, IoError> {
+pub fn read_batch_config(path: &Path, materials: &MaterialLibrary) -> Result<BatchConfig, IoError> {
     let text = read_text(path)?;
-    parse_batch_config(path, &text, lookup)
+    parse_batch_config(path, &text, materials)
 }
 
 /// Parses and validates a batch configuration (`path` is used in messages).
-pub fn parse_batch_config(path: &Path, text: &str, lookup: &MaterialLookup<'_>) -> Result<BatchConfig, IoError> {
+pub fn parse_batch_config(path: &Path, text: &str, materials: &MaterialLibrary) -> Result<BatchConfig, IoError> {
     let raw: BatchToml = parse_toml(path, text)?;
     check_version(path, raw.version)?;
     let sieves = raw.sieves.build(path, "sieves")?;
     let feed = raw.feed.fractions(path, "feed", sieves.n_classes())?;
     let selection = raw.selection.build(path, "selection")?;
-    let (breakage, breakage_label) = raw.breakage.build(path, "breakage", &sieves, lookup)?;
+    let (breakage, breakage_label) = raw.breakage.build(path, "breakage", &sieves, materials)?;
     if raw.output.times_min.is_empty() {
         return Err(key_err(path, "output.times_min", "give at least one time"));
     }
@@ -641,11 +482,6 @@ pub fn parse_batch_config(path: &Path, text: &str, lookup: &MaterialLookup<'_>) 
         breakage_label,
         times_s: raw.output.times_min.iter().map(|t| t * 60.0).collect(),
     })
-}
-
-/// A path relative to a config file's folder (absolute paths are kept).
-pub fn relative_to(config: &Path, file: &Path) -> PathBuf {
-    if file.is_absolute() { file.to_path_buf() } else { config.parent().unwrap_or(Path::new(".")).join(file) }
 }
 
 #[cfg(test)]
@@ -673,13 +509,13 @@ beta = 4.0
 times_min = [0.5, 1, 2, 4, 8, 16]
 "#;
 
-    fn lookup(name: &str) -> Result<Material, String> {
-        comminute_core::material::builtin_material(name).map_err(|e| e.to_string())
+    fn lookup() -> MaterialLibrary {
+        MaterialLibrary::builtin()
     }
 
     #[test]
     fn the_issue_example_parses() {
-        let c = parse_batch_config(Path::new("b.toml"), EXAMPLE, &lookup).unwrap();
+        let c = parse_batch_config(Path::new("b.toml"), EXAMPLE, &lookup()).unwrap();
         assert_eq!(c.sieves.n_classes(), 13);
         assert_eq!(c.feed[0], 1.0);
         assert_eq!(c.times_s, vec![30.0, 60.0, 120.0, 240.0, 480.0, 960.0]);
@@ -711,7 +547,7 @@ times_min = [0.5, 1, 2, 4, 8, 16]
             (EXAMPLE.replace("[output]", "[output]\nformat = 1"), "format"),
         ];
         for (text, key) in cases {
-            let e = parse_batch_config(p, &text, &lookup).unwrap_err().to_string();
+            let e = parse_batch_config(p, &text, &lookup()).unwrap_err().to_string();
             assert!(e.contains("b.toml") && e.contains(key), "expected {key} in: {e}");
         }
     }
@@ -722,13 +558,13 @@ times_min = [0.5, 1, 2, 4, 8, 16]
             "[breakage.austin]\nphi = 0.6\ngamma = 1.0\nbeta = 4.0",
             "[breakage.material]\nname = \"copper_ore\"\nt10_pct = 20",
         );
-        let c = parse_batch_config(Path::new("b.toml"), &text, &lookup).unwrap();
+        let c = parse_batch_config(Path::new("b.toml"), &text, &lookup()).unwrap();
         assert!(c.breakage.rate_factor[0] < 1.0 && c.breakage.rate_factor[0] > 0.9);
         let text = EXAMPLE.replace("classes = 13", "classes = 3").replace(
             "[breakage.austin]\nphi = 0.6\ngamma = 1.0\nbeta = 4.0",
             "[breakage.matrix]\nb = [[0.2, 0, 0], [0.5, 0, 0], [0.3, 1, 1]]",
         );
-        let c = parse_batch_config(Path::new("b.toml"), &text, &lookup).unwrap();
+        let c = parse_batch_config(Path::new("b.toml"), &text, &lookup()).unwrap();
         assert!((c.breakage.b[1][0] - 0.625).abs() < 1e-15);
         assert!((c.breakage.rate_factor[0] - 0.8).abs() < 1e-15);
     }
@@ -920,16 +756,16 @@ fn grate(path: &Path, key: &str, g: &GrateToml) -> Result<comminute_pbm::continu
 }
 
 /// Reads and validates a continuous-mill (or circuit) configuration.
-pub fn read_continuous_config(path: &Path, lookup: &MaterialLookup<'_>) -> Result<ContinuousConfig, IoError> {
+pub fn read_continuous_config(path: &Path, materials: &MaterialLibrary) -> Result<ContinuousConfig, IoError> {
     let text = read_text(path)?;
-    parse_continuous_config(path, &text, lookup)
+    parse_continuous_config(path, &text, materials)
 }
 
 /// Parses and validates a continuous-mill (or circuit) configuration.
 pub fn parse_continuous_config(
     path: &Path,
     text: &str,
-    lookup: &MaterialLookup<'_>,
+    materials: &MaterialLibrary,
 ) -> Result<ContinuousConfig, IoError> {
     use comminute_pbm::batch::BatchGrinding;
     use comminute_pbm::continuous::{AustinGrateMill, DischargeClassification, LeungHoldUp, PerfectMixingMill};
@@ -947,7 +783,7 @@ pub fn parse_continuous_config(
         .ok_or_else(|| key_err(path, "feed.rate_t_per_h", "a continuous mill needs its feed rate (t/h)"))?;
     let feed_rate_kg_s = check_positive(path, "feed.rate_t_per_h", rate)? / 3.6;
     let selection = raw.selection.build(path, "selection")?;
-    let (nb, breakage_label) = raw.breakage.build(path, "breakage", &sieves, lookup)?;
+    let (nb, breakage_label) = raw.breakage.build(path, "breakage", &sieves, materials)?;
     let rates: Vec<f64> = selection.rates(&sieves).iter().zip(&nb.rate_factor).map(|(s, f)| s * f).collect();
     let kinetics = BatchGrinding::new(rates, nb.b).map_err(|e| key_err(path, "breakage", e.to_string()))?;
     let mut dynamic_q = None;

@@ -52,7 +52,8 @@ use comminute_mechanistic::{BedCompression, Discretisation};
 use serde::Deserialize;
 
 use crate::error::IoError;
-use crate::pbm_config::{FeedToml, SievesToml, check_version, key_err, parse_toml, read_text};
+use crate::pbm_config::{FeedToml, SievesToml};
+use crate::toml_util::{check_version, key_err, parse_toml, read_text};
 
 /// The embedded default configuration of `comminute simulate`.
 pub const DEFAULT_SIMULATE_TOML: &str = r#"# comminute simulate: embedded default.
@@ -93,31 +94,9 @@ powder_filling = 1.0
 times_min = [0.5, 1, 2, 4, 8, 15, 30]
 "#;
 
-/// Liner profile.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum LinerToml {
-    /// Rectangular lifter bars.
-    Square,
-    /// A smooth shell.
-    Smooth,
-    /// Trapezoidal lifter bars (`lifter_face_angle_deg`, M-38).
-    Trapezoid,
-}
-
-/// Rolling friction model of the DEM.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RollingToml {
-    /// EDEM type A.
-    Edem,
-    /// LIGGGHTS cdt.
-    Liggghts,
-    /// LIGGGHTS epsd2 (elastic-plastic rolling spring).
-    Epsd2,
-    /// None.
-    None,
-}
+use comminute_dem::contact::RollingModel;
+pub use comminute_dem::mill::LinerKind;
+use comminute_dem::mill::{InvalidMillKey, Liner, MillSpec};
 
 fn d_diameter() -> f64 {
     0.30
@@ -134,8 +113,8 @@ fn d_filling() -> f64 {
 fn d_ball() -> f64 {
     25.0
 }
-fn d_liner() -> LinerToml {
-    LinerToml::Square
+fn d_liner() -> LinerKind {
+    LinerKind::Square
 }
 fn d_lifters() -> usize {
     8
@@ -143,8 +122,8 @@ fn d_lifters() -> usize {
 fn d_lifter_mm() -> f64 {
     10.0
 }
-fn d_rolling() -> RollingToml {
-    RollingToml::Edem
+fn d_rolling() -> RollingModel {
+    RollingModel::Edem
 }
 fn d_warmup() -> f64 {
     2.0
@@ -206,7 +185,7 @@ pub struct MillToml {
     pub ball_mass_fractions: Option<Vec<f64>>,
     /// Liner profile.
     #[serde(default = "d_liner")]
-    pub liner: LinerToml,
+    pub liner: LinerKind,
     /// Number of lifter bars (square or trapezoid liner).
     #[serde(default = "d_lifters")]
     pub lifters: usize,
@@ -221,9 +200,12 @@ pub struct MillToml {
     /// (0, 90]; 90 = rectangular): needed with `liner = "trapezoid"`, 90 if given for square bars.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lifter_face_angle_deg: Option<f64>,
-    /// Rolling friction model.
-    #[serde(default = "d_rolling")]
-    pub rolling: RollingToml,
+    /// Rolling friction model (`edem`, `liggghts`, `epsd2` or `none`).
+    #[serde(default = "d_rolling", with = "crate::toml_util::rolling_model")]
+    pub rolling: RollingModel,
+    /// Time step (s); absent: 20 % of the Rayleigh time of the smallest ball (M-37).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_s: Option<f64>,
     /// Warm-up (revolutions).
     #[serde(default = "d_warmup")]
     pub warmup_revolutions: f64,
@@ -274,29 +256,75 @@ impl Default for MillToml {
     }
 }
 
+/// The keys of `[mill]` that describe the analytic liner.
+pub const LINER_KEYS: [&str; 6] =
+    ["liner", "lifters", "lifter_height_mm", "lifter_width_mm", "lifter_top_width_mm", "lifter_face_angle_deg"];
+
 impl MillToml {
-    /// Checks every value (dotted key `key.<field>` in errors).
+    /// A `[mill]` table given as a TOML table rather than a file (the flags of `comminute dem
+    /// mill`, each a key of the table): deserialised (absent keys take their defaults), every
+    /// value checked ([`MillToml::validate`]) and the keys written checked against each other
+    /// ([`MillToml::check_written`]), in the order of a configuration file's; `path` and `key` (e.g. `"mill"`) name it in errors. A relative
+    /// `drum_stl` is kept as it is.
+    pub fn from_table(path: &Path, key: &str, table: toml::Table) -> Result<MillToml, IoError> {
+        let m: MillToml = toml::Value::Table(table.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| key_err(path, key, e.message().to_string()))?;
+        m.validate(path, key)?;
+        m.check_written(path, key, &table)?;
+        Ok(m)
+    }
+
+    /// Checks the keys written in the table (`table`, as the user wrote it: `ball_mm` and the
+    /// liner keys have defaults, so whether they were given is read off the table itself):
+    /// not both `ball_mm` and `ball_sizes_mm`; no liner key beside `drum_stl`; no bar dimension
+    /// for a smooth liner.
+    pub fn check_written(&self, path: &Path, key: &str, table: &toml::Table) -> Result<(), IoError> {
+        if self.ball_sizes_mm.is_some() && table.contains_key("ball_mm") {
+            return Err(key_err(
+                path,
+                &format!("{key}.ball_mm"),
+                "give either ball_mm or ball_sizes_mm (a mix), not both",
+            ));
+        }
+        if self.drum_stl.is_some()
+            && let Some(k) = LINER_KEYS.iter().find(|k| table.contains_key(**k))
+        {
+            return Err(key_err(
+                path,
+                &format!("{key}.{k}"),
+                "an STL drum (drum_stl) has its own shell and lifters: leave out the liner keys",
+            ));
+        }
+        if self.liner == LinerKind::Smooth
+            && let Some(k) = LINER_KEYS[1..].iter().find(|k| table.contains_key(**k))
+        {
+            return Err(key_err(
+                path,
+                &format!("{key}.{k}"),
+                "a smooth liner has no lifter bars: leave out the lifter keys",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks every value (dotted key `key.<field>` in errors): the values of the mill through
+    /// [`MillSpec::check_keys`] (the one check of a mill's values, which every run makes
+    /// again), and here what only a table has: the liner's face angle against its kind, the
+    /// ball mix's lists, the STL drum's keys and `merge_chatter_ms`.
     pub fn validate(&self, path: &Path, key: &str) -> Result<(), IoError> {
-        let pos = |k: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(key_err(path, &format!("{key}.{k}"), format!("must be a positive number, got {v}")))
-            }
-        };
-        pos("diameter_m", self.diameter_m)?;
-        pos("length_m", self.length_m)?;
-        pos("ball_mm", self.ball_mm)?;
-        pos("measure_revolutions", self.measure_revolutions)?;
-        pos("cutoff_j", self.cutoff_j)?;
-        pos("lifter_height_mm", self.lifter_height_mm)?;
-        pos("lifter_width_mm", self.lifter_width_mm)?;
-        pos("stl_scale_m_per_unit", self.stl_scale_m_per_unit)?;
         if !(self.merge_chatter_ms.is_finite() && (0.0..=1000.0).contains(&self.merge_chatter_ms)) {
             return Err(key_err(
                 path,
                 &format!("{key}.merge_chatter_ms"),
                 format!("must lie in [0, 1000] ms, got {}", self.merge_chatter_ms),
+            ));
+        }
+        if !(self.stl_scale_m_per_unit.is_finite() && self.stl_scale_m_per_unit > 0.0) {
+            return Err(key_err(
+                path,
+                &format!("{key}.stl_scale_m_per_unit"),
+                format!("must be a positive number, got {}", self.stl_scale_m_per_unit),
             ));
         }
         if self.periodic && self.drum_stl.is_some() {
@@ -313,52 +341,19 @@ impl MillToml {
                 "is the scale of drum_stl, which is not given",
             ));
         }
-        let range = |k: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && v > lo && v < hi {
-                Ok(())
-            } else {
-                Err(key_err(path, &format!("{key}.{k}"), format!("must lie in ({lo}, {hi}), got {v}")))
-            }
-        };
-        range("speed_fraction", self.speed_fraction, 0.0, 2.0)?;
-        range("ball_filling", self.ball_filling, 0.0, 0.6)?;
-        range("restitution", self.restitution, 0.0, 1.0)?;
-        range("mu_s", self.mu_s, -1e-12, 10.0)?;
-        range("mu_r", self.mu_r, -1e-12, 10.0)?;
-        if !(self.warmup_revolutions.is_finite() && self.warmup_revolutions >= 0.0) {
-            return Err(key_err(path, &format!("{key}.warmup_revolutions"), "must be >= 0"));
-        }
-        if !(self.settle_s.is_finite() && self.settle_s >= 0.0) {
-            return Err(key_err(path, &format!("{key}.settle_s"), "must be >= 0"));
-        }
-        if self.ball_mm * 1e-3 * 2.0 >= self.diameter_m {
-            return Err(key_err(path, &format!("{key}.ball_mm"), "balls must be smaller than half the mill diameter"));
-        }
-        if self.liner != LinerToml::Smooth && self.lifters == 0 {
-            return Err(key_err(path, &format!("{key}.lifters"), "a liner with lifter bars needs at least one"));
-        }
-        crate::pbm_config::bounded_count(
-            path,
-            &format!("{key}.lifters"),
-            self.lifters,
-            comminute_core::limits::MAX_LIFTERS,
-        )?;
         let angle_key = format!("{key}.lifter_face_angle_deg");
         match (self.liner, self.lifter_face_angle_deg) {
-            (LinerToml::Trapezoid, None) => {
+            (LinerKind::Trapezoid, None) => {
                 return Err(key_err(path, &angle_key, "liner = \"trapezoid\" needs the face angle of its bars"));
             }
-            (LinerToml::Trapezoid, Some(a)) if !(a.is_finite() && a > 0.0 && a <= 90.0) => {
-                return Err(key_err(path, &angle_key, format!("must lie in (0, 90], got {a}")));
-            }
-            (LinerToml::Square, Some(a)) if a != 90.0 => {
+            (LinerKind::Square, Some(a)) if a != 90.0 => {
                 return Err(key_err(
                     path,
                     &angle_key,
                     format!("square bars have 90-degree faces: for {a} degrees set liner = \"trapezoid\""),
                 ));
             }
-            (LinerToml::Smooth, Some(_)) => {
+            (LinerKind::Smooth, Some(_)) => {
                 return Err(key_err(path, &angle_key, "a smooth liner has no lifter bars"));
             }
             _ => {}
@@ -369,46 +364,26 @@ impl MillToml {
                 return Err(key_err(path, &format!("{key}.ball_mass_fractions"), "needs ball_sizes_mm"));
             }
             (Some(sizes), fractions) => {
-                let sizes_key = format!("{key}.ball_sizes_mm");
                 if sizes.is_empty() {
-                    return Err(key_err(path, &sizes_key, "give at least one ball size"));
-                }
-                for (k, &d) in sizes.iter().enumerate() {
-                    pos(&format!("ball_sizes_mm[{k}]"), d)?;
-                    if d * 1e-3 * 2.0 >= self.diameter_m {
-                        return Err(key_err(
-                            path,
-                            &format!("{sizes_key}[{k}]"),
-                            "balls must be smaller than half the mill diameter",
-                        ));
-                    }
+                    return Err(key_err(path, &format!("{key}.ball_sizes_mm"), "give at least one ball size"));
                 }
                 let fractions_key = format!("{key}.ball_mass_fractions");
-                let fractions = match fractions {
-                    Some(f) if f.len() == sizes.len() => f.clone(),
-                    Some(f) => {
+                match fractions {
+                    Some(f) if f.len() != sizes.len() => {
                         return Err(key_err(
                             path,
                             &fractions_key,
                             format!("has {} values for {} ball sizes", f.len(), sizes.len()),
                         ));
                     }
-                    None if sizes.len() == 1 => vec![1.0],
-                    None => return Err(key_err(path, &fractions_key, "is needed with several ball sizes")),
-                };
-                comminute_dem::mill::validate_ball_sizes(&self.ball_sizes(sizes, &fractions))
-                    .map_err(|e| key_err(path, &fractions_key, e.to_string()))?;
+                    None if sizes.len() > 1 => {
+                        return Err(key_err(path, &fractions_key, "is needed with several ball sizes"));
+                    }
+                    _ => {}
+                }
             }
         }
-        Ok(())
-    }
-
-    fn ball_sizes(&self, sizes: &[f64], fractions: &[f64]) -> Vec<comminute_dem::mill::BallSize> {
-        sizes
-            .iter()
-            .zip(fractions)
-            .map(|(&d, &f)| comminute_dem::mill::BallSize { diameter_m: d * 1e-3, mass_fraction: f })
-            .collect()
+        self.spec().check_keys().map_err(|e| mill_key_err(path, key, e))
     }
 
     /// The ball mix of `ball_sizes_mm` (m, mass fractions); empty for a one-size charge
@@ -418,8 +393,49 @@ impl MillToml {
             None => Vec::new(),
             Some(sizes) => {
                 let fractions = self.ball_mass_fractions.clone().unwrap_or_else(|| vec![1.0; sizes.len()]);
-                self.ball_sizes(sizes, &fractions)
+                sizes
+                    .iter()
+                    .zip(&fractions)
+                    .map(|(&d, &f)| comminute_dem::mill::BallSize { diameter_m: d * 1e-3, mass_fraction: f })
+                    .collect()
             }
+        }
+    }
+
+    /// The DEM mill of this table, in SI (the one place `[mill]` becomes a
+    /// [`MillSpec`]; validated by [`MillToml::validate`]). The STL drum is read by the caller
+    /// (`drum_mesh`, from `drum_stl` and `stl_scale_m_per_unit`), as are the threads and
+    /// `allow_large`, which are not keys of the table.
+    pub fn spec(&self) -> MillSpec {
+        let (height_m, width_m) = (self.lifter_height_mm * 1e-3, self.lifter_width_mm * 1e-3);
+        MillSpec {
+            diameter_m: self.diameter_m,
+            length_m: self.length_m,
+            speed_fraction: self.speed_fraction,
+            filling: self.ball_filling,
+            ball_diameter_m: self.ball_mm * 1e-3,
+            ball_sizes: self.ball_mix(),
+            liner: match self.liner {
+                LinerKind::Square => Liner::SquareLifters { count: self.lifters, height_m, width_m },
+                LinerKind::Trapezoid => Liner::Lifters {
+                    count: self.lifters,
+                    height_m,
+                    top_width_m: width_m,
+                    face_angle_deg: self.lifter_face_angle_deg.unwrap_or(90.0),
+                },
+                LinerKind::Smooth => Liner::Smooth,
+            },
+            rolling: self.rolling,
+            restitution: self.restitution,
+            mu_s: self.mu_s,
+            mu_r: self.mu_r,
+            dt_s: self.dt_s,
+            settle_s: self.settle_s,
+            warmup_revolutions: self.warmup_revolutions,
+            measure_revolutions: self.measure_revolutions,
+            cutoff_j: self.cutoff_j,
+            periodic: self.periodic,
+            ..MillSpec::default()
         }
     }
 
@@ -427,6 +443,12 @@ impl MillToml {
     pub fn cache_key(&self) -> String {
         serde_json::to_string(self).expect("serialisable")
     }
+}
+
+/// A mill's invalid value ([`MillSpec::check_keys`]) as the error of the table `key` in the
+/// file `path`: `FILE: key.field = value: why`.
+pub fn mill_key_err(path: &Path, key: &str, e: InvalidMillKey) -> IoError {
+    crate::toml_util::value_err(path, &format!("{key}.{}", e.key), e.value, e.message)
 }
 
 /// `[spectrum]`: spectra from files instead of DEM.
@@ -581,7 +603,7 @@ pub struct SweepToml {
     /// Ball sizes (mm).
     pub ball_mm: Option<Vec<f64>>,
     /// Liner profiles.
-    pub liner: Option<Vec<LinerToml>>,
+    pub liner: Option<Vec<LinerKind>>,
     /// Materials (names).
     pub material: Option<Vec<String>>,
 }
@@ -683,9 +705,13 @@ pub fn read_simulate_config(path: &Path) -> Result<SimulateConfig, IoError> {
 pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, IoError> {
     let raw: SimulateToml = parse_toml(path, text)?;
     check_version(path, raw.version)?;
-    let resolve = |p: &PathBuf| crate::pbm_config::relative_to(path, p);
+    let resolve = |p: &PathBuf| crate::toml_util::relative_to(path, p);
     let mill = raw.mill.clone().unwrap_or_default();
     mill.validate(path, "mill")?;
+    let table: toml::Table = parse_toml(path, text)?;
+    if let Some(t) = table.get("mill").and_then(toml::Value::as_table) {
+        mill.check_written(path, "mill", t)?;
+    }
     if mill.ball_sizes_mm.is_some() {
         return Err(key_err(
             path,
@@ -732,7 +758,7 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
             {
                 return Err(key_err(path, "spectrum.power_w", format!("must be positive, got {p}")));
             }
-            crate::pbm_config::bounded_count(
+            crate::toml_util::bounded_count(
                 path,
                 "spectrum.bins_per_decade",
                 s.bins_per_decade,
@@ -782,13 +808,13 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
     if bins_per_decade == 0 {
         return Err(key_err(path, "numerics.bins_per_decade", "must be at least 1"));
     }
-    crate::pbm_config::bounded_count(
+    crate::toml_util::bounded_count(
         path,
         "numerics.bins_per_decade",
         bins_per_decade,
         comminute_core::limits::MAX_BINS_PER_DECADE,
     )?;
-    crate::pbm_config::bounded_count(
+    crate::toml_util::bounded_count(
         path,
         "output.times_min",
         raw.output.times_min.len(),
@@ -812,7 +838,7 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
         return Err(key_err(path, "model.kappa", format!("must lie in [0, 1], got {k}")));
     }
     if let Some(sw) = &raw.sweep {
-        validate_sweep(path, sw)?;
+        validate_sweep(path, sw, &mill)?;
     }
     Ok(SimulateConfig {
         path: path.to_path_buf(),
@@ -838,7 +864,22 @@ pub fn parse_simulate_config(path: &Path, text: &str) -> Result<SimulateConfig, 
     })
 }
 
-fn validate_sweep(path: &Path, sw: &SweepToml) -> Result<(), IoError> {
+fn validate_sweep(path: &Path, sw: &SweepToml, mill: &MillToml) -> Result<(), IoError> {
+    // The speeds and fillings by the mill's own check, each in the reference mill.
+    type Set = fn(&mut MillSpec, f64);
+    let lists: [(&str, &Option<Vec<f64>>, Set); 2] = [
+        ("speed_fraction", &sw.speed_fraction, |m, v| m.speed_fraction = v),
+        ("ball_filling", &sw.ball_filling, |m, v| m.filling = v),
+    ];
+    for (k, list, set) in lists {
+        for (i, &x) in list.iter().flatten().enumerate() {
+            let mut spec = mill.spec();
+            set(&mut spec, x);
+            if let Err(e) = spec.check_keys() {
+                return Err(crate::toml_util::value_err(path, &format!("sweep.{k}[{i}]"), e.value, e.message));
+            }
+        }
+    }
     let check = |k: &str, v: &Option<Vec<f64>>, lo: f64, hi: f64| -> Result<(), IoError> {
         if let Some(list) = v {
             if list.is_empty() {
@@ -856,8 +897,8 @@ fn validate_sweep(path: &Path, sw: &SweepToml) -> Result<(), IoError> {
         }
         Ok(())
     };
-    check("speed_fraction", &sw.speed_fraction, 0.0, 2.0)?;
-    check("ball_filling", &sw.ball_filling, 0.0, 0.6)?;
+    check("speed_fraction", &sw.speed_fraction, f64::NEG_INFINITY, f64::INFINITY)?;
+    check("ball_filling", &sw.ball_filling, f64::NEG_INFINITY, f64::INFINITY)?;
     check("diameter_m", &sw.diameter_m, 0.0, 20.0)?;
     check("ball_mm", &sw.ball_mm, 0.0, 200.0)?;
     if sw.liner.as_ref().is_some_and(|l| l.is_empty()) {

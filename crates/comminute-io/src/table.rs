@@ -16,7 +16,7 @@ pub struct Table {
 impl Table {
     /// Reads and checks the structure of a CSV file (header on the first non-comment line).
     pub fn read(path: &Path) -> Result<Self, IoError> {
-        Self::parse(path, &crate::pbm_config::read_text(path)?)
+        Self::parse(path, &crate::toml_util::read_text(path)?)
     }
 
     /// Parses CSV text; `path` is used in messages only. A column named twice is refused (a
@@ -53,7 +53,7 @@ impl Table {
                     line: offset + 1,
                     message: format!(
                         "column '{}' appears twice (fields {} and {}): give each column once",
-                        crate::pbm_config::cut(h),
+                        crate::toml_util::cut(h),
                         first + 1,
                         k + 1
                     ),
@@ -121,7 +121,7 @@ impl Table {
             path: self.path.clone(),
             line: self.rows[r].0,
             field: column.to_string(),
-            message: crate::pbm_config::cut_quoted(&message.into()),
+            message: crate::toml_util::cut_quoted(&message.into()),
         }
     }
 

@@ -7,7 +7,8 @@ use comminute_io::IoError;
 use comminute_io::dem_config::parse_dem_config;
 use comminute_io::labdata::{read_disappearance, read_drop_weight, read_t_family, read_tn_tests};
 use comminute_io::material_toml::{parse_materials, read_materials};
-use comminute_io::pbm_config::{cut, parse_batch_config, parse_continuous_config, read_batch_config};
+use comminute_io::pbm_config::{parse_batch_config, parse_continuous_config, read_batch_config};
+use comminute_io::toml_util::cut;
 
 fn examples() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples")
@@ -17,8 +18,9 @@ fn example(name: &str) -> String {
     std::fs::read_to_string(examples().join(name)).unwrap()
 }
 
-fn lookup(name: &str) -> Result<comminute_core::Material, String> {
-    comminute_core::material::builtin_material(name).map_err(|e| e.to_string())
+/// The built-in materials (as the commands search them without `--materials`).
+fn builtin() -> comminute_io::materials::MaterialLibrary {
+    comminute_io::materials::MaterialLibrary::builtin()
 }
 
 fn write(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> PathBuf {
@@ -33,7 +35,7 @@ fn absurd_class_counts_are_refused_quickly_with_key_value_and_limit() {
     for classes in ["18446744073709551615", "9223372036854775807", "4294967296"] {
         let t = text.replace("classes = 13", &format!("classes = {classes}"));
         let start = std::time::Instant::now();
-        let e = parse_batch_config(Path::new("b.toml"), &t, &lookup).unwrap_err().to_string();
+        let e = parse_batch_config(Path::new("b.toml"), &t, &builtin()).unwrap_err().to_string();
         assert!(start.elapsed().as_secs_f64() < 1.0);
         // 2^64 - 1 is beyond a TOML integer: the parser says so; the others hit the limit.
         if classes.len() < 20 {
@@ -49,13 +51,13 @@ fn tanks_repeats_and_time_points_are_bounded() {
     let t = example("tanks-in-series.toml");
     let n_line = t.lines().find(|l| l.trim_start().starts_with("n =")).unwrap();
     let t = t.replace(n_line, "n = 4294967296");
-    let e = parse_continuous_config(Path::new("t.toml"), &t, &lookup).unwrap_err().to_string();
+    let e = parse_continuous_config(Path::new("t.toml"), &t, &builtin()).unwrap_err().to_string();
     assert_eq!(e, "t.toml: mill.tanks_in_series.n = 4294967296: is above the limit of 10000");
 
     let t = example("dwt-series.toml");
     let r_line = t.lines().find(|l| l.trim_start().starts_with("repeats =")).unwrap();
     let t = t.replace(r_line, "repeats = 4294967296");
-    let e = comminute_io::dwt_config::parse_dwt_config(&examples().join("dwt-series.toml"), &t, &[])
+    let e = comminute_io::dwt_config::parse_dwt_config(&examples().join("dwt-series.toml"), &t, &builtin())
         .unwrap_err()
         .to_string();
     assert!(e.contains("test.repeats = 4294967296: is above the limit of 10000"), "{e}");
@@ -113,7 +115,7 @@ fn nan_and_inf_in_a_float_key_are_refused_with_the_key() {
     }
     // In an array of a pbm config too.
     let t = example("batch-austin.toml").replace("times_min = [0.5,", "times_min = [nan,");
-    let e = parse_batch_config(Path::new("b.toml"), &t, &lookup).unwrap_err().to_string();
+    let e = parse_batch_config(Path::new("b.toml"), &t, &builtin()).unwrap_err().to_string();
     assert!(e.starts_with("b.toml: output.times_min[0] = NaN"), "{e}");
     // A negative work index (previously accepted) names the key the user wrote.
     let e = parse_materials(Path::new("m.toml"), &text.replace(line, "bond_wi_kwh_t = -3")).unwrap_err().to_string();
@@ -126,7 +128,7 @@ fn a_byte_order_mark_is_accepted_in_toml_and_csv() {
     let mut bytes = b"\xef\xbb\xbf".to_vec();
     bytes.extend(example("batch-austin.toml").as_bytes());
     let p = write(&dir, "b.toml", &bytes);
-    assert_eq!(read_batch_config(&p, &lookup).unwrap().sieves.n_classes(), 13);
+    assert_eq!(read_batch_config(&p, &builtin()).unwrap().sieves.n_classes(), 13);
     let mut bytes = b"\xef\xbb\xbf".to_vec();
     bytes.extend(example("my-ore.toml").as_bytes());
     assert_eq!(read_materials(&write(&dir, "m.toml", &bytes)).unwrap().len(), 1);
@@ -142,7 +144,7 @@ fn a_byte_that_is_not_utf8_is_reported_with_its_line() {
     let mut bytes = text.clone().into_bytes();
     bytes[text.find("\nLambda").unwrap() + 6] = 0xff;
     let p = write(&dir, "b.toml", &bytes);
-    let e = read_batch_config(&p, &lookup).unwrap_err().to_string();
+    let e = read_batch_config(&p, &builtin()).unwrap_err().to_string();
     assert!(e.contains(&format!("b.toml, line {line}: byte 0xff at column 6 is not UTF-8")), "{e}");
     let p = write(&dir, "dw.csv", b"ecs_kwh_t,t10_pct\n0.25,8.1\n1.0,2\xe95.3\n");
     let e = read_drop_weight(&p).unwrap_err().to_string();
@@ -164,7 +166,7 @@ fn ore_and_material_errors_name_the_file_and_the_key_the_user_wrote() {
     match parse_dem_config(&p, &t).unwrap() {
         comminute_io::dem_config::DemConfig::OreMill(m, ore) => {
             let spec = comminute_dem::mill::MillSpec { diameter_m: m.diameter_m, ..Default::default() };
-            let e = comminute_io::ore_config::ore_mill_spec(&p, &ore, spec, &[]).unwrap_err().to_string();
+            let e = comminute_io::ore_config::ore_mill_spec(&p, &ore, spec, &builtin()).unwrap_err().to_string();
             assert!(e.contains("ore.toml: ore.placement_tries = 4294967296: is above the limit of 100000"), "{e}");
         }
         _ => panic!("an ore mill"),
@@ -179,13 +181,13 @@ fn long_values_are_cut_in_messages() {
     let text = example("batch-austin.toml")
         .replace("phi = 0.6\ngamma = 1.0\nbeta = 4.0", &format!("name = \"{long}\"\nt10_pct = 20"))
         .replace("[breakage.austin]", "[breakage.material]");
-    let e = parse_batch_config(Path::new("b.toml"), &text, &lookup).unwrap_err();
+    let e = parse_batch_config(Path::new("b.toml"), &text, &builtin()).unwrap_err();
     let s = e.to_string();
     assert!(s.starts_with("b.toml: breakage.material.name"), "{s}");
     assert!(s.len() < 400 && s.contains("(10000 characters)"), "{} characters: {}", s.len(), &s[..200]);
     // A parser's message quoting a long line of the file.
     let text = example("batch-austin.toml").replace("a = 1.0", &format!("a = \"{long}\""));
-    let s = parse_batch_config(Path::new("b.toml"), &text, &lookup).unwrap_err().to_string();
+    let s = parse_batch_config(Path::new("b.toml"), &text, &builtin()).unwrap_err().to_string();
     assert!(s.starts_with("b.toml") && s.len() < 1000, "{} characters", s.len());
     assert!(matches!(e, IoError::Key { .. }));
 }
@@ -202,15 +204,15 @@ fn every_shipped_example_still_reads() {
         let r: Result<(), IoError> = if name.starts_with("dem-") {
             comminute_io::dem_config::read_dem_config(&p).map(|_| ())
         } else if name.starts_with("dwt-") {
-            comminute_io::dwt_config::read_dwt_config(&p, &[]).map(|_| ())
+            comminute_io::dwt_config::read_dwt_config(&p, &builtin()).map(|_| ())
         } else if name == "my-ore.toml" {
             read_materials(&p).map(|_| ())
         } else if name.starts_with("simulate-") || name.starts_with("sweep-") {
             comminute_io::simulate_config::read_simulate_config(&p).map(|_| ())
         } else if name.starts_with("batch-") {
-            read_batch_config(&p, &lookup).map(|_| ())
+            read_batch_config(&p, &builtin()).map(|_| ())
         } else {
-            comminute_io::pbm_config::read_continuous_config(&p, &lookup).map(|_| ())
+            comminute_io::pbm_config::read_continuous_config(&p, &builtin()).map(|_| ())
         };
         r.unwrap_or_else(|e| panic!("{name}: {e}"));
         n += 1;

@@ -10,8 +10,9 @@ use clap::{Args, Subcommand, ValueEnum};
 use comminute_dem::checkpoint;
 use comminute_dem::contact::RollingModel;
 use comminute_dem::mesh::TriMesh;
-use comminute_dem::mill::{BallSize, Liner, MillCheckpoint, MillResult, MillSpec, run_mill_from, validate_ball_sizes};
+use comminute_dem::mill::{Liner, MillCheckpoint, MillResult, MillSpec, run_mill_from};
 use comminute_dem::spectrum::liggghts_reference;
+use comminute_io::simulate_config::{LinerKind, MillToml};
 use serde_json::json;
 
 use crate::Global;
@@ -20,7 +21,7 @@ use crate::commands::dem_files::{
     read_checkpoint, write_checkpoint, write_snapshot,
 };
 
-use crate::common::{begin_output, json, num, progress_bar, progress_update, user_materials, write_file};
+use crate::common::{begin_output, json, num, progress_bar, progress_update, write_file};
 
 /// DEM commands.
 #[derive(Subcommand, Debug)]
@@ -80,101 +81,92 @@ pub struct OutputArgs {
     pub allow_large: bool,
 }
 
-/// Liner profile.
-#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinerChoice {
-    /// Square bars, by default 8 bars 10 mm high and 10 mm wide (the reference geometry), the
-    /// first at +x.
-    Square,
-    /// A smooth shell.
-    Smooth,
-    /// Trapezoidal bars: the top width, and the face angle between a side and the shell
-    /// tangent (--lifter-face-angle-deg, needed).
-    Trapezoid,
-}
-
-/// Rolling friction model.
-#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RollingChoice {
-    /// EDEM type A: particle radius and its own angular velocity.
-    Edem,
-    /// LIGGGHTS cdt: effective radius, relative angular velocity, elastic normal force.
-    Liggghts,
-    /// LIGGGHTS epsd2: an elastic-plastic rolling spring (k_r = k_t R*^2) capped at mu_r |F_n| R*.
-    Epsd2,
-    /// No rolling friction.
-    None,
-}
-
-/// Options of `dem mill`.
+/// Options of `dem mill`: each mill option sets the `[mill]` key of the same name (`-` for
+/// `_`), whose default it keeps when left out (the CT13 / LIGGGHTS lab mill); the keys, their
+/// checks and their meaning are those of a `[mill]` table (`comminute_io::simulate_config`).
 #[derive(Args, Debug)]
 pub struct MillArgs {
-    /// Inner diameter (m).
-    #[arg(long, default_value_t = 0.30)]
-    pub diameter_m: f64,
-    /// Length (m).
-    #[arg(long, default_value_t = 0.30)]
-    pub length_m: f64,
-    /// Speed as a fraction of critical.
-    #[arg(long, default_value_t = 0.68)]
-    pub speed_fraction: f64,
-    /// Ball filling J (fraction of the mill volume occupied by the bed at rest, porosity 0.4).
-    #[arg(long, default_value_t = 0.30)]
-    pub filling: f64,
-    /// Ball size (mm), or several separated by commas (a mix, with --ball-mass-fractions).
-    #[arg(long, value_delimiter = ',', default_value = "25", value_name = "MM[,MM...]")]
-    pub ball_mm: Vec<f64>,
-    /// Mass fraction of each --ball-mm size, separated by commas (positive, summing to 1 within
-    /// 1e-9; not normalised).
+    /// Inner diameter (m) [default: 0.30].
+    #[arg(long)]
+    pub diameter_m: Option<f64>,
+    /// Length (m) [default: 0.30].
+    #[arg(long)]
+    pub length_m: Option<f64>,
+    /// Speed as a fraction of critical [default: 0.68].
+    #[arg(long)]
+    pub speed_fraction: Option<f64>,
+    /// Ball filling J (fraction of the mill volume occupied by the bed at rest, porosity 0.4)
+    /// [default: 0.30].
+    #[arg(long, alias = "filling")]
+    pub ball_filling: Option<f64>,
+    /// Ball size (mm) of a one-size charge [default: 25].
+    #[arg(long, value_parser = parse_ball_mm, value_name = "MM")]
+    pub ball_mm: Option<f64>,
+    /// A ball mix instead of --ball-mm: the sizes (mm), separated by commas, with
+    /// --ball-mass-fractions.
+    #[arg(long, value_delimiter = ',', value_name = "MM[,MM...]")]
+    pub ball_sizes_mm: Option<Vec<f64>>,
+    /// Mass fraction of each --ball-sizes-mm size, separated by commas (positive, summing to 1
+    /// within 1e-9; not normalised).
     #[arg(long, value_delimiter = ',', value_name = "F[,F...]")]
     pub ball_mass_fractions: Option<Vec<f64>>,
-    /// Liner profile.
-    #[arg(long, value_enum, default_value_t = LinerChoice::Square)]
-    pub lifters: LinerChoice,
-    /// Number of lifter bars (square or trapezoid; default 8).
-    #[arg(long)]
-    pub lifter_count: Option<usize>,
-    /// Lifter height (mm; default 10).
+    /// Liner profile [default: square].
+    #[arg(long, value_enum)]
+    pub liner: Option<LinerKind>,
+    /// Number of lifter bars (square or trapezoid liner) [default: 8].
+    #[arg(long, alias = "lifter-count", value_parser = parse_lifters, value_name = "N")]
+    pub lifters: Option<usize>,
+    /// Lifter height (mm) [default: 10].
     #[arg(long)]
     pub lifter_height_mm: Option<f64>,
-    /// Lifter (top) width (mm; default 10).
-    #[arg(long)]
-    pub lifter_top_width_mm: Option<f64>,
+    /// Lifter width (mm): of a square bar, or the top of a trapezoidal one [default: 10].
+    #[arg(long, visible_alias = "lifter-top-width-mm")]
+    pub lifter_width_mm: Option<f64>,
     /// Face angle of trapezoidal bars (degrees between a side face and the shell tangent, in
-    /// (0, 90]; 90 = square).
+    /// (0, 90]; 90 = square): needed with --liner trapezoid.
     #[arg(long)]
     pub lifter_face_angle_deg: Option<f64>,
     /// An STL drum (ASCII or binary) in place of the analytic shell, end plates and lifters:
     /// axis +y through the origin, end plates at y = 0 and y = --length-m (the frame of the
     /// LIGGGHTS reference drums); --diameter-m and --length-m still give the ball count and the
-    /// critical speed. No --lifter-* options with it.
+    /// critical speed. No liner options with it.
     #[arg(long, value_name = "FILE.stl")]
     pub drum_stl: Option<PathBuf>,
-    /// Metres per unit of the --drum-stl file (1 for an STL in metres, 0.001 for one in mm).
-    #[arg(long, default_value_t = 1.0, value_name = "M_PER_UNIT")]
-    pub stl_scale: f64,
+    /// Metres per unit of the --drum-stl file (1 for an STL in metres, 0.001 for one in mm)
+    /// [default: 1].
+    #[arg(long, alias = "stl-scale", value_name = "M_PER_UNIT")]
+    pub stl_scale_m_per_unit: Option<f64>,
     /// Periodic along the axis: no end plates; the mill is a slice --length-m long of an
     /// endless mill (no end-wall effects). Analytic drum only (not with --drum-stl).
     #[arg(long)]
     pub periodic: bool,
-    /// Rolling friction model.
-    #[arg(long, value_enum, default_value_t = RollingChoice::Edem)]
-    pub rolling: RollingChoice,
+    /// Rolling friction model [default: edem].
+    #[arg(long, value_enum)]
+    pub rolling: Option<RollingModel>,
+    /// Coefficient of restitution, ball-ball and ball-wall [default: 0.35].
+    #[arg(long)]
+    pub restitution: Option<f64>,
+    /// Static friction coefficient [default: 0.34].
+    #[arg(long)]
+    pub mu_s: Option<f64>,
+    /// Rolling friction coefficient [default: 0.28].
+    #[arg(long)]
+    pub mu_r: Option<f64>,
     /// Time step (s); default 20 % of the Rayleigh time (7.5e-6 s for 25 mm steel).
     #[arg(long)]
     pub dt_s: Option<f64>,
-    /// Settling time in the still drum (s).
-    #[arg(long, default_value_t = 0.6)]
-    pub settle_s: f64,
-    /// Warm-up at speed (revolutions).
-    #[arg(long, default_value_t = 2.0)]
-    pub warmup_revs: f64,
-    /// Measuring window (revolutions).
-    #[arg(long, default_value_t = 3.0)]
-    pub measure_revs: f64,
-    /// Spectrum cut-off (J).
-    #[arg(long, default_value_t = 1e-4)]
-    pub cutoff_j: f64,
+    /// Settling time in the still drum (s) [default: 0.6].
+    #[arg(long)]
+    pub settle_s: Option<f64>,
+    /// Warm-up at speed (revolutions) [default: 2].
+    #[arg(long, alias = "warmup-revs")]
+    pub warmup_revolutions: Option<f64>,
+    /// Measuring window (revolutions) [default: 3].
+    #[arg(long, alias = "measure-revs")]
+    pub measure_revolutions: Option<f64>,
+    /// Spectrum cut-off (J) [default: 1e-4].
+    #[arg(long)]
+    pub cutoff_j: Option<f64>,
     /// Threads (default: all cores; results are identical for any number). For many runs at
     /// once, give each `--threads 1`.
     #[arg(long)]
@@ -183,12 +175,91 @@ pub struct MillArgs {
     #[arg(long, value_name = "FILE.json")]
     pub checkpoint: Option<PathBuf>,
     /// Continue from a state written by --checkpoint (same mill options): the settling and
-    /// warm-up are done, and --measure-revs more are measured, on exactly the trajectory of an
-    /// uninterrupted run.
+    /// warm-up are done, and --measure-revolutions more are measured, on exactly the trajectory
+    /// of an uninterrupted run.
     #[arg(long, value_name = "FILE.json")]
     pub resume: Option<PathBuf>,
     #[command(flatten)]
     pub output: OutputArgs,
+}
+
+/// `--lifters N`: the number of bars. A liner profile there (the meaning of `--lifters` before
+/// it became the `[mill]` key `lifters`) is refused with the option that takes it.
+fn parse_lifters(text: &str) -> std::result::Result<usize, String> {
+    text.parse::<usize>().map_err(|_| {
+        if LinerKind::from_str(text, true).is_ok() {
+            format!("--lifters is the number of bars; the liner profile is --liner {text}")
+        } else {
+            format!("'{text}' is not a number of bars (the liner profile is --liner square|smooth|trapezoid)")
+        }
+    })
+}
+
+/// `--ball-mm MM`: one size. A list there (a mix, before `--ball-sizes-mm`) is refused with the
+/// option that takes it.
+fn parse_ball_mm(text: &str) -> std::result::Result<f64, String> {
+    text.parse::<f64>().map_err(|_| {
+        if text.contains(',') {
+            format!("--ball-mm is one size; a mix is --ball-sizes-mm {text} with --ball-mass-fractions")
+        } else {
+            format!("'{text}' is not a ball size in mm")
+        }
+    })
+}
+
+impl MillArgs {
+    /// The `[mill]` table of the options given (each option is the key of its name).
+    fn table(&self) -> toml::Table {
+        let mut t = toml::Table::new();
+        let mut put = |k: &str, v: Option<toml::Value>| {
+            if let Some(v) = v {
+                t.insert(k.to_string(), v);
+            }
+        };
+        let f = |x: Option<f64>| x.map(toml::Value::Float);
+        let list = |x: &Option<Vec<f64>>| {
+            x.as_ref().map(|v| toml::Value::Array(v.iter().map(|&x| toml::Value::Float(x)).collect()))
+        };
+        let name = |v: Option<clap::builder::PossibleValue>| v.map(|p| toml::Value::String(p.get_name().to_string()));
+        put("diameter_m", f(self.diameter_m));
+        put("length_m", f(self.length_m));
+        put("speed_fraction", f(self.speed_fraction));
+        put("ball_filling", f(self.ball_filling));
+        put("ball_mm", f(self.ball_mm));
+        put("ball_sizes_mm", list(&self.ball_sizes_mm));
+        put("ball_mass_fractions", list(&self.ball_mass_fractions));
+        put("liner", name(self.liner.and_then(|l| l.to_possible_value())));
+        put("lifters", self.lifters.map(|n| toml::Value::Integer(i64::try_from(n).unwrap_or(i64::MAX))));
+        put("lifter_height_mm", f(self.lifter_height_mm));
+        put("lifter_width_mm", f(self.lifter_width_mm));
+        put("lifter_face_angle_deg", f(self.lifter_face_angle_deg));
+        put("drum_stl", self.drum_stl.as_ref().map(|p| toml::Value::String(p.display().to_string())));
+        put("stl_scale_m_per_unit", f(self.stl_scale_m_per_unit));
+        put("periodic", self.periodic.then_some(toml::Value::Boolean(true)));
+        put("rolling", name(self.rolling.and_then(|r| r.to_possible_value())));
+        put("restitution", f(self.restitution));
+        put("mu_s", f(self.mu_s));
+        put("mu_r", f(self.mu_r));
+        put("dt_s", f(self.dt_s));
+        put("settle_s", f(self.settle_s));
+        put("warmup_revolutions", f(self.warmup_revolutions));
+        put("measure_revolutions", f(self.measure_revolutions));
+        put("cutoff_j", f(self.cutoff_j));
+        t
+    }
+
+    /// The `[mill]` of the options, checked as a configuration's (the errors name the option).
+    pub fn mill(&self) -> Result<MillToml> {
+        MillToml::from_table(Path::new("dem mill"), "mill", self.table()).map_err(|e| match e {
+            comminute_io::IoError::Key { key, value, message, .. } => {
+                let key = key.strip_prefix("mill.").unwrap_or(&key).to_string();
+                let flag = format!("--{}", key.split('[').next().unwrap_or(&key).replace('_', "-"));
+                let value = value.map(|v| format!(" = {v}")).unwrap_or_default();
+                anyhow!("{key} ({flag}){value}: {message}")
+            }
+            other => other.into(),
+        })
+    }
 }
 
 pub fn run(global: &Global, cmd: &DemCommand) -> Result<String> {
@@ -235,44 +306,6 @@ fn summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Value {
     })
 }
 
-/// The liner of `dem mill`'s options.
-fn liner(a: &MillArgs) -> Result<Liner> {
-    let count = a.lifter_count.unwrap_or(8);
-    let height_m = a.lifter_height_mm.unwrap_or(10.0) * 1e-3;
-    let width_m = a.lifter_top_width_mm.unwrap_or(10.0) * 1e-3;
-    if a.lifters == LinerChoice::Smooth {
-        if a.lifter_count.is_some()
-            || a.lifter_height_mm.is_some()
-            || a.lifter_top_width_mm.is_some()
-            || a.lifter_face_angle_deg.is_some()
-        {
-            bail!("--lifters smooth has no bars: leave out the --lifter-* options");
-        }
-        return Ok(Liner::Smooth);
-    }
-    if count == 0 {
-        bail!("--lifter-count must be at least 1");
-    }
-    for (name, v) in [("--lifter-height-mm", height_m), ("--lifter-top-width-mm", width_m)] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{name} must be positive, got {}", v * 1e3);
-        }
-    }
-    Ok(match (a.lifters, a.lifter_face_angle_deg) {
-        (LinerChoice::Square, None | Some(90.0)) => Liner::SquareLifters { count, height_m, width_m },
-        (LinerChoice::Square, Some(angle)) => {
-            bail!("square lifters have 90-degree faces: for {angle} degrees use --lifters trapezoid")
-        }
-        (_, None) => bail!("--lifters trapezoid needs --lifter-face-angle-deg (in (0, 90])"),
-        (_, Some(angle)) => {
-            if !(angle.is_finite() && angle > 0.0 && angle <= 90.0) {
-                bail!("--lifter-face-angle-deg must lie in (0, 90], got {angle}");
-            }
-            Liner::Lifters { count, height_m, top_width_m: width_m, face_angle_deg: angle }
-        }
-    })
-}
-
 /// Reads an STL drum (`scale` m per unit) for [`MillSpec::drum_mesh`].
 fn read_drum_stl(path: &Path, scale: f64) -> Result<TriMesh> {
     let bytes = std::fs::read(path).with_context(|| format!("reading the drum STL {}", path.display()))?;
@@ -300,26 +333,6 @@ fn record_drum_stl(mill_json: &mut serde_json::Value, path: &Path, scale: f64, m
     }
 }
 
-/// The ball charge of `dem mill`'s options: one size (today's `--ball-mm 25`) or a mix.
-fn ball_sizes(a: &MillArgs) -> Result<Vec<BallSize>> {
-    for &d in &a.ball_mm {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--ball-mm must be positive, got {d}");
-        }
-    }
-    let n = a.ball_mm.len();
-    let fractions = match &a.ball_mass_fractions {
-        None if n == 1 => return Ok(Vec::new()),
-        None => bail!("--ball-mm with {n} sizes needs --ball-mass-fractions (one per size, summing to 1)"),
-        Some(f) if f.len() != n => bail!("--ball-mass-fractions has {} values for {n} ball sizes", f.len()),
-        Some(f) => f,
-    };
-    let sizes: Vec<BallSize> =
-        a.ball_mm.iter().zip(fractions).map(|(&d, &f)| BallSize { diameter_m: d * 1e-3, mass_fraction: f }).collect();
-    validate_ball_sizes(&sizes).map_err(|e| anyhow!("--ball-mm / --ball-mass-fractions: {e}"))?;
-    Ok(sizes)
-}
-
 /// The threads of a mill: `--threads`, or all cores.
 fn mill_threads(threads: Option<usize>) -> usize {
     threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -329,86 +342,30 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
-    let ball_sizes = ball_sizes(a)?;
-    let liner = liner(a)?;
-    if a.periodic && a.drum_stl.is_some() {
-        bail!(
-            "--periodic runs the analytic drum (an STL drum's open ends are edges, not a continuing shell): leave out --drum-stl"
-        );
-    }
-    let drum_mesh = match &a.drum_stl {
-        None if a.stl_scale != 1.0 => bail!("--stl-scale is the scale of --drum-stl, which is not given"),
-        None => None,
-        Some(p) => {
-            if a.lifter_count.is_some()
-                || a.lifter_height_mm.is_some()
-                || a.lifter_top_width_mm.is_some()
-                || a.lifter_face_angle_deg.is_some()
-            {
-                bail!("--drum-stl has its own shell and lifters: leave out the --lifter-* options");
-            }
-            if !(a.stl_scale.is_finite() && a.stl_scale > 0.0) {
-                bail!("--stl-scale must be positive, got {}", a.stl_scale);
-            }
-            Some(read_drum_stl(p, a.stl_scale)?)
-        }
-    };
-    let spec = MillSpec {
-        diameter_m: a.diameter_m,
-        length_m: a.length_m,
-        speed_fraction: a.speed_fraction,
-        filling: a.filling,
-        ball_diameter_m: a.ball_mm.iter().fold(0.0, |m: f64, &d| m.max(d)) * 1e-3,
-        ball_sizes,
-        liner,
-        drum_mesh,
-        periodic: a.periodic,
-        rolling: match a.rolling {
-            RollingChoice::Edem => RollingModel::Edem,
-            RollingChoice::Liggghts => RollingModel::Liggghts,
-            RollingChoice::Epsd2 => RollingModel::Epsd2,
-            RollingChoice::None => RollingModel::None,
-        },
-        dt_s: a.dt_s,
-        settle_s: a.settle_s,
-        warmup_revolutions: a.warmup_revs,
-        measure_revolutions: a.measure_revs,
-        cutoff_j: a.cutoff_j,
-        threads: mill_threads(a.threads),
-        allow_large: a.output.allow_large,
-        ..MillSpec::default()
-    };
-    for (name, v) in [("--diameter-m", a.diameter_m), ("--length-m", a.length_m), ("--measure-revs", a.measure_revs)] {
-        if !(v.is_finite() && v > 0.0) {
-            bail!("{name} must be positive, got {v}");
-        }
-    }
-    if !(a.filling > 0.0 && a.filling < 0.6) {
-        bail!("--filling must lie in (0, 0.6), got {}", a.filling);
-    }
-    if !(a.speed_fraction > 0.0 && a.speed_fraction < 2.0) {
-        bail!("--speed-fraction must lie in (0, 2), got {}", a.speed_fraction);
-    }
-    let ball_mm = if a.ball_mm.len() == 1 { json!(a.ball_mm[0]) } else { json!(a.ball_mm) };
-    let mut mill_json = json!({"diameter_m": a.diameter_m, "length_m": a.length_m, "speed_fraction": a.speed_fraction,
-        "filling": a.filling, "ball_mm": ball_mm, "lifters": format!("{:?}", a.lifters).to_lowercase()});
-    if let Some(f) = &a.ball_mass_fractions {
-        mill_json["ball_mass_fractions"] = json!(f);
-    }
-    if a.periodic {
-        mill_json["periodic"] = json!(true);
-    }
-    if let Some((count, bar)) = spec.liner.bars() {
-        mill_json["lifter_count"] = json!(count);
-        mill_json["lifter_height_mm"] = json!(bar.height_m * 1e3);
-        mill_json["lifter_top_width_mm"] = json!(bar.top_width_m * 1e3);
-        mill_json["lifter_face_angle_deg"] = json!(bar.face_angle_deg);
-    }
-    if let (Some(p), Some(mesh)) = (&a.drum_stl, &spec.drum_mesh) {
-        record_drum_stl(&mut mill_json, p, a.stl_scale, mesh);
+    let m = a.mill()?;
+    let mut spec = m.spec();
+    spec.threads = mill_threads(a.threads);
+    spec.allow_large = a.output.allow_large;
+    let mut mill_json = mill_summary_json(&m)?;
+    if let Some(p) = &m.drum_stl {
+        let mesh = read_drum_stl(p, m.stl_scale_m_per_unit)?;
+        record_drum_stl(&mut mill_json, p, m.stl_scale_m_per_unit, &mesh);
+        spec.drum_mesh = Some(mesh);
     }
     let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
-    execute_mill(global, &spec, &a.output, &mill_json, files, &[a.drum_stl.as_deref()])
+    execute_mill(global, &spec, &a.output, &mill_json, files, &[m.drum_stl.as_deref()])
+}
+
+/// The `[mill]` table of a run as its summary records it: the keys and values of the table
+/// (`ball_mm`, which keeps its default beside a mix, left out).
+fn mill_summary_json(m: &MillToml) -> Result<serde_json::Value> {
+    let mut mill_json = serde_json::to_value(m)?;
+    if m.ball_sizes_mm.is_some()
+        && let Some(t) = mill_json.as_object_mut()
+    {
+        t.remove("ball_mm");
+    }
+    Ok(mill_json)
 }
 
 /// Reads a mill checkpoint written by `--checkpoint`.
@@ -570,16 +527,10 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
     }
     match read_dem_config(&a.config)? {
         DemConfig::Mill(m) => {
-            let mut spec = crate::commands::simulate_core::mill_spec(&m);
+            let mut spec = m.spec();
             spec.threads = mill_threads(a.threads);
             spec.allow_large = a.output.allow_large;
-            let mut mill_json = serde_json::to_value(&m)?;
-            if m.ball_sizes_mm.is_some()
-                && let Some(t) = mill_json.as_object_mut()
-            {
-                // `ball_mm` keeps its default beside a mix: leave it out of the summary.
-                t.remove("ball_mm");
-            }
+            let mut mill_json = mill_summary_json(&m)?;
             if let Some(p) = &m.drum_stl {
                 // Resolved against the config file's folder by the parser.
                 let mesh = read_drum_stl(p, m.stl_scale_m_per_unit)?;
@@ -597,15 +548,14 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             )
         }
         DemConfig::OreMill(m, ore) => {
-            let mut spec = crate::commands::simulate_core::mill_spec(&m);
+            let mut spec = m.spec();
             spec.threads = mill_threads(a.threads);
             spec.allow_large = a.output.allow_large;
             if let Some(p) = &m.drum_stl {
                 // Resolved against the config file's folder by the parser.
                 spec.drum_mesh = Some(read_drum_stl(p, m.stl_scale_m_per_unit)?);
             }
-            let user = user_materials(global)?;
-            let ore_spec = comminute_io::ore_config::ore_mill_spec(&a.config, &ore, spec, &user)?;
+            let ore_spec = comminute_io::ore_config::ore_mill_spec(&a.config, &ore, spec, global.library()?)?;
             let vtk = a.output.vtk_every_s.is_some();
             let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
             let inputs = [Some(a.config.as_path()), m.drum_stl.as_deref(), a.resume.as_deref()];
@@ -630,7 +580,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 scene.threads = t;
             }
             if let Some(b) = &breakage {
-                scene.breakage = Some(b.resolve(&a.config, &scene, &user_materials(global)?)?);
+                scene.breakage = Some(b.resolve(&a.config, &scene, global.library()?)?);
             }
             let start = match &a.resume {
                 Some(p) => Some(read_checkpoint(

@@ -60,10 +60,10 @@ fn simulate(global: &Global, a: &SimulateArgs) -> Result<String> {
         return Ok(DEFAULT_DWT_TOML.to_string());
     }
     let t0 = Instant::now();
-    let user = crate::common::user_materials(global)?;
+    let lib = global.library()?;
     let cfg = match &a.config {
-        Some(p) => read_dwt_config(p, &user)?,
-        None => parse_dwt_config(Path::new("<default>"), DEFAULT_DWT_TOML, &user)?,
+        Some(p) => read_dwt_config(p, lib)?,
+        None => parse_dwt_config(Path::new("<default>"), DEFAULT_DWT_TOML, lib)?,
     };
     let threads = match a.threads {
         Some(0) => bail!("--threads must be at least 1"),

@@ -23,7 +23,7 @@ pub enum MaterialsCommand {
 pub fn run(global: &Global, cmd: &MaterialsCommand) -> Result<String> {
     match cmd {
         MaterialsCommand::List => {
-            let all = crate::common::all_materials(global)?;
+            let all = global.library()?.all();
             if global.json {
                 let v: Vec<_> =
                     all.iter().map(|m| json!({"name": m.name, "source": m.source, "kappa": m.kappa})).collect();

@@ -13,7 +13,7 @@ use comminute_pbm::mills::ContinuousMill;
 use serde_json::json;
 
 use crate::Global;
-use crate::common::{find_material, json, num, table, write_file};
+use crate::common::{json, num, table, write_file};
 
 /// Population-balance commands.
 #[derive(Subcommand, Debug)]
@@ -63,11 +63,6 @@ impl PbmCommand {
             PbmCommand::Batch(a) | PbmCommand::Continuous(a) | PbmCommand::Circuit(a) => &a.config,
         }
     }
-}
-
-/// The material lookup the config readers use.
-pub fn lookup(global: &Global) -> impl Fn(&str) -> Result<comminute_core::Material, String> + '_ {
-    move |name: &str| find_material(global, name).map_err(|e| format!("{e:#}"))
 }
 
 /// CSV of size distributions: one row per sieve (passing) or class (retained), one column per
@@ -124,8 +119,7 @@ fn check_output(global: &Global, a: &BatchArgs) -> Result<()> {
 
 fn batch(global: &Global, a: &BatchArgs) -> Result<String> {
     check_output(global, a)?;
-    let look = lookup(global);
-    let cfg = read_batch_config(&a.config, &look)?;
+    let cfg = read_batch_config(&a.config, global.library()?)?;
     let rates: Vec<f64> =
         cfg.selection.rates(&cfg.sieves).iter().zip(&cfg.breakage.rate_factor).map(|(s, f)| s * f).collect();
     let model = BatchGrinding::new(rates, cfg.breakage.b.clone())?;
@@ -192,8 +186,7 @@ fn t_per_h(kg_s: f64) -> f64 {
 
 fn continuous(global: &Global, a: &BatchArgs) -> Result<String> {
     check_output(global, a)?;
-    let look = lookup(global);
-    let cfg = read_continuous_config(&a.config, &look)?;
+    let cfg = read_continuous_config(&a.config, global.library()?)?;
     if cfg.circuit.is_some() {
         anyhow::bail!("{}: has a [classifier] table: run it with `comminute pbm circuit`", a.config.display());
     }
@@ -318,8 +311,7 @@ fn continuous(global: &Global, a: &BatchArgs) -> Result<String> {
 
 fn circuit(global: &Global, a: &BatchArgs) -> Result<String> {
     check_output(global, a)?;
-    let look = lookup(global);
-    let cfg = read_continuous_config(&a.config, &look)?;
+    let cfg = read_continuous_config(&a.config, global.library()?)?;
     let Some((curve, configuration)) = &cfg.circuit else {
         anyhow::bail!("{}: a circuit needs a [classifier.whiten] or [classifier.plitt] table", a.config.display());
     };

@@ -8,10 +8,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use comminute_core::{Material, SieveSeries, SizeDistribution};
-use comminute_dem::contact::RollingModel;
 use comminute_dem::events::{CollisionEvent, CollisionKind, merge_chatter};
-use comminute_dem::mill::{Liner, MillSpec, run_mill};
-use comminute_io::simulate_config::{EnvironmentSource, LinerToml, MillToml, RollingToml, SimulateConfig};
+use comminute_dem::mill::{MillSpec, run_mill};
+use comminute_io::simulate_config::{EnvironmentSource, MillToml, SimulateConfig};
 use comminute_io::table::Table;
 use comminute_mechanistic::spectrum::ContactGeometry;
 use comminute_mechanistic::{
@@ -23,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::Global;
-use crate::common::{find_material, num, progress_bar, progress_update};
+use crate::common::{num, progress_bar, progress_update};
 
 /// What the DEM run gives the mechanistic model (cached by `sweep`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -90,52 +89,11 @@ fn merged_energies(events: &[CollisionEvent], merge_ms: f64, cutoff_j: f64, (t0,
     [of(CollisionKind::BallBall), of(CollisionKind::BallWall)]
 }
 
-/// The DEM mill of a `[mill]` table (validated: see [`MillToml::validate`]).
-pub fn mill_spec(m: &MillToml) -> MillSpec {
-    MillSpec {
-        diameter_m: m.diameter_m,
-        length_m: m.length_m,
-        speed_fraction: m.speed_fraction,
-        filling: m.ball_filling,
-        ball_diameter_m: m.ball_mm * 1e-3,
-        ball_sizes: m.ball_mix(),
-        liner: match m.liner {
-            LinerToml::Square => Liner::SquareLifters {
-                count: m.lifters,
-                height_m: m.lifter_height_mm * 1e-3,
-                width_m: m.lifter_width_mm * 1e-3,
-            },
-            LinerToml::Trapezoid => Liner::Lifters {
-                count: m.lifters,
-                height_m: m.lifter_height_mm * 1e-3,
-                top_width_m: m.lifter_width_mm * 1e-3,
-                face_angle_deg: m.lifter_face_angle_deg.unwrap_or(90.0),
-            },
-            LinerToml::Smooth => Liner::Smooth,
-        },
-        rolling: match m.rolling {
-            RollingToml::Edem => RollingModel::Edem,
-            RollingToml::Liggghts => RollingModel::Liggghts,
-            RollingToml::Epsd2 => RollingModel::Epsd2,
-            RollingToml::None => RollingModel::None,
-        },
-        restitution: m.restitution,
-        mu_s: m.mu_s,
-        mu_r: m.mu_r,
-        settle_s: m.settle_s,
-        warmup_revolutions: m.warmup_revolutions,
-        measure_revolutions: m.measure_revolutions,
-        cutoff_j: m.cutoff_j,
-        periodic: m.periodic,
-        ..MillSpec::default()
-    }
-}
-
 /// Runs the DEM of `m` on `threads` threads (the results do not depend on it), with a progress
 /// bar unless `quiet`; a mill of more than [`comminute_dem::world::MAX_PARTICLES`] balls only with
 /// `allow_large`.
 pub fn dem_record(m: &MillToml, quiet: bool, threads: usize, allow_large: bool) -> Result<DemRecord> {
-    let spec = MillSpec { threads: threads.max(1), allow_large, ..mill_spec(m) };
+    let spec = MillSpec { threads: threads.max(1), allow_large, ..m.spec() };
     let bar = progress_bar("DEM ", quiet);
     let mut progress = |f: f64| progress_update(&bar, f);
     let r = run_mill(&spec, &mut progress).context("DEM of the mill")?;
@@ -290,13 +248,11 @@ pub fn mechanistic_of_dem(
 
 /// The material of a configuration: from its file, `--materials`, or the library.
 pub fn material(global: &Global, cfg: &SimulateConfig, name: &str) -> Result<Material> {
-    if let Some(f) = &cfg.material_file {
-        let list = comminute_io::material_toml::read_materials(f)?;
-        if let Some(m) = list.into_iter().find(|m| m.name == name) {
-            return Ok(m);
-        }
-    }
-    find_material(global, name)
+    let lib = global.library()?;
+    Ok(match &cfg.material_file {
+        Some(f) => lib.with_file(f)?.get(name),
+        None => lib.get(name),
+    }?)
 }
 
 /// Powder hold-up (kg) of a configuration for a material in a mill.

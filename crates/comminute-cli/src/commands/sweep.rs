@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use comminute_io::simulate_config::{EnvironmentSource, LinerToml, MillToml, SimulateConfig, read_simulate_config};
+use comminute_io::simulate_config::{EnvironmentSource, LinerKind, MillToml, SimulateConfig, read_simulate_config};
 use comminute_pbm::scaleup::{HfFilling, MillConditions, ScaleUp, ScaleUpModel};
 use comminute_report::{
     Block, Chart, HtmlTable, Report, Section, Series, fmt_num, render_html, render_png, render_svg,
@@ -103,7 +103,7 @@ pub(crate) fn grid(cfg: &SimulateConfig) -> Result<Vec<Point>> {
                             ball_mm: b,
                             liner: l,
                             // Square bars and a smooth shell take no face angle.
-                            lifter_face_angle_deg: base.lifter_face_angle_deg.filter(|_| l == LinerToml::Trapezoid),
+                            lifter_face_angle_deg: base.lifter_face_angle_deg.filter(|_| l == LinerKind::Trapezoid),
                             ball_filling: j,
                             speed_fraction: s,
                             ..base.clone()

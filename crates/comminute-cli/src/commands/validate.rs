@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use comminute_io::simulate_config::{DEFAULT_SIMULATE_TOML, LinerToml, MillToml, parse_simulate_config};
+use comminute_io::simulate_config::{DEFAULT_SIMULATE_TOML, LinerKind, MillToml, parse_simulate_config};
 use comminute_pbm::scaleup::{HfFilling, ScaleUp, ScaleUpModel};
 use comminute_report::{
     Block, Chart, HtmlTable, Report, Section, Series, fmt_num, fmt_sig, render_html, render_png, render_svg,
@@ -89,7 +89,7 @@ struct Mills {
 }
 
 impl Mills {
-    fn lab(&self, liner: LinerToml, ball_mm: f64) -> MillToml {
+    fn lab(&self, liner: LinerKind, ball_mm: f64) -> MillToml {
         let mut m = MillToml { liner, ball_mm, ..self.base.clone() };
         // Small balls: thousands of them at a shorter time step; a shorter window.
         if self.quick || ball_mm < 20.0 {
@@ -100,7 +100,7 @@ impl Mills {
     }
 
     /// A periodic slice of a mill of diameter `d_m`, the bars scaled with the diameter.
-    fn slice(&self, d_m: f64, speed: f64, filling: f64, liner: LinerToml) -> MillToml {
+    fn slice(&self, d_m: f64, speed: f64, filling: f64, liner: LinerKind) -> MillToml {
         let scale = d_m / self.base.diameter_m;
         let length_m = if self.quick || d_m >= 1.5 {
             0.075
@@ -150,8 +150,8 @@ struct Plan {
 
 fn plan(base: &MillToml, quick: bool) -> Plan {
     let mills = Mills { base: base.clone(), quick };
-    let sq = LinerToml::Square;
-    let sm = LinerToml::Smooth;
+    let sq = LinerKind::Square;
+    let sm = LinerKind::Smooth;
     // "Nearly smooth" (the paper's words for its Fig. 2 liner): 8 bars 5 mm high, 20 mm wide.
     let low = MillToml { lifter_height_mm: 5.0, ..mills.slice(0.6, 0.68, 0.30, sq) };
     let fig3 = [mills.slice(0.6, 0.68, 0.30, sm), mills.slice(0.6, 0.68, 0.30, sq), low];
@@ -240,14 +240,14 @@ impl Plan {
 
 /// A rough cost of a mill's DEM (balls x steps), to run the largest first.
 fn dem_cost(m: &MillToml) -> f64 {
-    let spec = super::simulate_core::mill_spec(m);
+    let spec = m.spec();
     let p = spec.phases();
     spec.ball_count() as f64 * (p.settle + p.warmup + p.measure) as f64
 }
 
 /// Mass of the balls of a DEM run (kg).
 fn ball_mass_kg(dem: &DemRecord) -> f64 {
-    let spec = super::simulate_core::mill_spec(&dem.mill);
+    let spec = dem.mill.spec();
     dem.n_balls as f64 * spec.ball.density_kg_m3 * std::f64::consts::PI / 6.0 * spec.ball_diameter_m.powi(3)
 }
 
