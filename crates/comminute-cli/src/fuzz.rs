@@ -449,7 +449,8 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
             dem_steps(mill_world(&cfg.mill)?)?
         }
         Entry::Dwt => {
-            let cfg = comminute_io::dwt_config::read_dwt_config(file, &comminute_io::materials::MaterialLibrary::builtin())?;
+            let cfg =
+                comminute_io::dwt_config::read_dwt_config(file, &comminute_io::materials::MaterialLibrary::builtin())?;
             if let Some(&(size_m, ecs)) = cfg.conditions.first() {
                 comminute_dem::dwt::drop_weight_test(&cfg.options, size_m, ecs, cfg.seed)?;
             }

@@ -1312,6 +1312,86 @@ mod tests {
     }
 
     #[test]
+    fn validate_names_the_key_of_every_invalid_field() {
+        let lab = MillSpec::default();
+        assert_eq!(lab.check_keys(), Ok(()));
+        let soft = ElasticMaterial { young_pa: -1.0, ..ElasticMaterial::ct13_steel() };
+        let cases: Vec<(MillSpec, &str, &str)> = vec![
+            (MillSpec { diameter_m: 0.0, ..lab.clone() }, "diameter_m (--diameter-m) = 0", "positive"),
+            (MillSpec { length_m: f64::NAN, ..lab.clone() }, "length_m (--length-m) = NaN", "positive"),
+            (MillSpec { speed_fraction: 2.0, ..lab.clone() }, "speed_fraction (--speed-fraction) = 2", "(0, 2)"),
+            (MillSpec { filling: 0.6, ..lab.clone() }, "ball_filling (--ball-filling) = 0.6", "(0, 0.6)"),
+            (MillSpec { bed_porosity: 1.0, ..lab.clone() }, "bed_porosity (--bed-porosity) = 1", "[0, 1)"),
+            (MillSpec { ball_diameter_m: 0.15, ..lab.clone() }, "ball_mm (--ball-mm) = 150", "half the mill diameter"),
+            (
+                MillSpec { ball_sizes: mix(&[(0.03, 0.5), (0.2, 0.5)]), ..lab.clone() },
+                "ball_sizes_mm[1] (--ball-sizes-mm) = 200",
+                "half the mill diameter",
+            ),
+            (
+                MillSpec { ball_sizes: mix(&[(0.03, 0.5), (0.02, 0.4)]), ..lab.clone() },
+                "ball_mass_fractions (--ball-mass-fractions) = [0.5, 0.4]",
+                "sum to 0.9",
+            ),
+            (
+                MillSpec { liner: Liner::SquareLifters { count: 0, height_m: 0.01, width_m: 0.01 }, ..lab.clone() },
+                "lifters (--lifters) = 0",
+                "at least one",
+            ),
+            (
+                MillSpec { liner: Liner::SquareLifters { count: 8, height_m: -0.01, width_m: 0.01 }, ..lab.clone() },
+                "lifter_height_mm (--lifter-height-mm) = -10",
+                "positive",
+            ),
+            (
+                MillSpec { liner: Liner::SquareLifters { count: 8, height_m: 0.01, width_m: 0.0 }, ..lab.clone() },
+                "lifter_width_mm (--lifter-width-mm) = 0",
+                "positive",
+            ),
+            (
+                MillSpec {
+                    liner: Liner::Lifters { count: 8, height_m: 0.01, top_width_m: 0.01, face_angle_deg: 95.0 },
+                    ..lab.clone()
+                },
+                "lifter_face_angle_deg (--lifter-face-angle-deg) = 95",
+                "(0, 90]",
+            ),
+            (MillSpec { ball: soft, ..lab.clone() }, "ball.young_gpa = -0.000000001", "positive"),
+            (
+                MillSpec { wall: ElasticMaterial { poisson: 0.7, ..ElasticMaterial::ct13_steel() }, ..lab.clone() },
+                "wall.poisson = 0.7",
+                "(-1, 0.5]",
+            ),
+            (MillSpec { restitution: 0.0, ..lab.clone() }, "restitution (--restitution) = 0", "(0, 1]"),
+            (MillSpec { mu_s: -0.1, ..lab.clone() }, "mu_s (--mu-s) = -0.1", "[0, 10)"),
+            (MillSpec { mu_r: 10.0, ..lab.clone() }, "mu_r (--mu-r) = 10", "[0, 10)"),
+            (MillSpec { dt_s: Some(-1e-6), ..lab.clone() }, "dt_s (--dt-s) = -0.000001 s", "positive, finite"),
+            (MillSpec { settle_s: -1.0, ..lab.clone() }, "settle_s (--settle-s) = -1", ">= 0"),
+            (
+                MillSpec { warmup_revolutions: f64::INFINITY, ..lab.clone() },
+                "warmup_revolutions (--warmup-revolutions) = inf",
+                ">= 0",
+            ),
+            (
+                MillSpec { measure_revolutions: 0.0, ..lab.clone() },
+                "measure_revolutions (--measure-revolutions) = 0",
+                "positive",
+            ),
+            (MillSpec { cutoff_j: 0.0, ..lab.clone() }, "cutoff_j (--cutoff-j) = 0", "positive"),
+            (MillSpec { threads: 0, ..lab.clone() }, "threads (--threads) = 0", "at least 1"),
+        ];
+        for (spec, key, why) in cases {
+            let e = spec.build().unwrap_err().to_string();
+            assert!(e.starts_with(key) && e.contains(why), "{key}: {e}");
+            assert_eq!(spec.validate().unwrap_err().to_string(), e);
+        }
+        // The face angle of square bars is theirs (90 degrees); the lab mill's speed is in range.
+        assert!(MillSpec { speed_fraction: 1.99, ..lab.clone() }.check_keys().is_ok());
+        let e = MillSpec { periodic: true, drum_mesh: Some(cylinder_mesh(0.15, 0.3, 24)), ..lab }.check_keys();
+        assert_eq!(e.unwrap_err().key, "periodic");
+    }
+
+    #[test]
     fn ball_size_errors_are_clear() {
         let bad = |sizes: &[(f64, f64)]| {
             MillSpec { ball_sizes: mix(sizes), ..MillSpec::default() }.build().unwrap_err().to_string()

@@ -23,8 +23,11 @@
 //! # periodic = true           # no end plates: a slice of an endless mill (analytic drum only)
 //! # stl_scale_m_per_unit = 1.0  # in place of the liner: 1 for an STL in m, 0.001 in mm
 //! rolling = "edem"             # edem | liggghts (cdt) | epsd2 | none
+//! # dt_s = 7.5e-6             # time step (s); default 20 % of the Rayleigh time (M-37)
 //! warmup_revolutions = 2.0
 //! measure_revolutions = 3.0
+//! # The same keys are the options of `comminute dem mill` (`--speed-fraction`, `--liner`,
+//! # `--lifters`, ...), which set them; the values are checked by `MillSpec::check_keys`.
 //! # [spectrum]                 # instead of DEM: spectra from another code
 //! # ball_ball_csv = "bb.csv"   # columns energy_j,cumulative_fraction
 //! # ball_ball_frequency_per_s = 13000

@@ -668,7 +668,7 @@ impl MechanisticModel {
     }
 }
 
-/// The model as the integrator sees it ([`crate::integrator`]).
+/// The model as the integrator sees it (the integrator module knows the model only by this).
 impl StageSystem for MechanisticModel {
     /// Right-hand side at `y` with given breakage-function columns.
     fn rhs_with(&self, y: &[f64], cols: &[Vec<(usize, f64)>], dy: &mut [f64], h: &mut [f64], first: usize) {
