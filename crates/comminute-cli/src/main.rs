@@ -37,6 +37,8 @@ struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
+// Parsed once per process: the size of the variants does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Command {
     /// The main job: DEM of a mill -> collision spectra -> the mechanistic ball mill model of a
     /// material -> product size distributions, breakage rates, fits and an HTML report.
