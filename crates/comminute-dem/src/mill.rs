@@ -53,18 +53,19 @@ pub enum Liner {
 }
 
 /// The kind of a liner, as a configuration names it (`liner = "square"`, `--liner square`): the
-/// shape without its dimensions.
+/// shape without its dimensions. `Square` is [`Liner::SquareLifters`], `Smooth`
+/// [`Liner::Smooth`], `Trapezoid` [`Liner::Lifters`]. (The variants' comments are the help of
+/// the command line's choices.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum LinerKind {
     /// Square bars (by default 8 bars 10 mm high and 10 mm wide, the reference geometry), the
-    /// first at +x: [`Liner::SquareLifters`].
+    /// first at +x.
     Square,
-    /// A smooth shell: [`Liner::Smooth`].
+    /// A smooth shell.
     Smooth,
-    /// Trapezoidal bars of a given face angle between a side and the shell tangent:
-    /// [`Liner::Lifters`].
+    /// Trapezoidal bars of a given face angle between a side and the shell tangent.
     Trapezoid,
 }
 

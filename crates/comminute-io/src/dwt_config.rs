@@ -238,8 +238,8 @@ impl DwtConfig {
     }
 }
 
-/// Reads and validates a drop-weight series configuration; `user_materials` (from
-/// `--materials`) are searched before the built-in library.
+/// Reads and validates a drop-weight series configuration; its material is looked up in
+/// `materials` (the configuration's own `material_file` searched first).
 pub fn read_dwt_config(path: &Path, materials: &MaterialLibrary) -> Result<DwtConfig, IoError> {
     parse_dwt_config(path, &read_text(path)?, materials)
 }
@@ -342,8 +342,8 @@ pub(crate) fn criterion(
 }
 
 /// Parses and validates a drop-weight series configuration; `path` names the file in errors
-/// and is the base of a relative `material_file`; `user_materials` are searched before the
-/// built-in library.
+/// and is the base of a relative `material_file`, whose materials are searched before those of
+/// `materials`.
 pub fn parse_dwt_config(path: &Path, text: &str, materials: &MaterialLibrary) -> Result<DwtConfig, IoError> {
     let raw: DwtToml = parse_toml(path, text)?;
     check_version(path, raw.version)?;
