@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! comminute simulate --out results                       # the main job on its embedded default
-//! comminute run                                           # breakage characterisation of a material
+//! comminute characterise                                  # breakage characterisation of a material
 //! comminute breakage tn --material copper_ore --t10 20 --json
 //! comminute fit jk --data examples/data/drop-weight.csv
 //! comminute dwt simulate --out dwt-out                   # a simulated drop-weight series and its JK fit
@@ -37,6 +37,8 @@ struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
+// Parsed once per process: the size of the variants does not matter.
+#[allow(clippy::large_enum_variant)]
 enum Command {
     /// The main job: DEM of a mill -> collision spectra -> the mechanistic ball mill model of a
     /// material -> product size distributions, breakage rates, fits and an HTML report.
@@ -44,9 +46,12 @@ enum Command {
     /// DEM + the mechanistic model over a grid of mill conditions and materials (`[sweep]`),
     /// in parallel, with DEM spectra cached by mill; S1 against the scale-up relations.
     Sweep(commands::sweep::SweepArgs),
-    /// Breakage characterisation of a built-in material on an embedded default (its t-family,
-    /// strength per size class and breakage matrix).
-    Run(commands::run::RunArgs),
+    /// Breakage characterisation of a material: its t-family, the strength of each size class
+    /// and its breakage at one impact energy, and a breakage matrix.
+    Characterise(commands::characterise::CharacteriseArgs),
+    /// Deprecated name of `characterise` (prints a notice on stderr).
+    #[command(hide = true)]
+    Run(commands::characterise::CharacteriseArgs),
     /// The material library.
     Materials {
         #[command(subcommand)]
@@ -106,12 +111,32 @@ pub struct Global {
     pub materials: Option<PathBuf>,
     /// JSON output.
     pub json: bool,
+    /// The material library of `materials`, read when a command first needs it.
+    library: std::sync::OnceLock<comminute_io::materials::MaterialLibrary>,
+}
+
+impl Global {
+    /// The options of a run: the user's materials file (`--materials`) and JSON output.
+    pub fn new(materials: Option<PathBuf>, json: bool) -> Self {
+        Self { materials, json, library: std::sync::OnceLock::new() }
+    }
+
+    /// The material library of the run: the built-in materials and those of `--materials`,
+    /// which are searched first (the file is read once, when a command first looks a material
+    /// up; a command that names none never reads it).
+    pub fn library(&self) -> anyhow::Result<&comminute_io::materials::MaterialLibrary> {
+        if let Some(lib) = self.library.get() {
+            return Ok(lib);
+        }
+        let lib = comminute_io::materials::MaterialLibrary::with_user_file(self.materials.as_deref())?;
+        Ok(self.library.get_or_init(|| lib))
+    }
 }
 
 /// Runs the command of a parsed command line (the whole work of `main`, in-process for the
 /// tests): the text to print, or the error.
 fn dispatch(cli: Cli) -> anyhow::Result<String> {
-    let global = Global { materials: cli.materials, json: cli.json };
+    let global = Global::new(cli.materials, cli.json);
     // The configuration or data file of the command, if it has one: an error raised by a
     // library from what the file set (a lifter that does not fit, a time step too long, data a
     // fit cannot use) names the file like the reader's own errors do.
@@ -141,7 +166,11 @@ fn run_command(global: &Global, command: Command) -> anyhow::Result<String> {
     match command {
         Command::Simulate(a) => commands::simulate::run(&global, &a),
         Command::Sweep(a) => commands::sweep::run(&global, &a),
-        Command::Run(a) => commands::run::run(&global, &a),
+        Command::Characterise(a) => commands::characterise::run(&global, &a),
+        Command::Run(a) => {
+            eprintln!("{}", commands::characterise::RUN_DEPRECATED);
+            commands::characterise::run(&global, &a)
+        }
         Command::Materials { command } => commands::materials::run(&global, &command),
         Command::Breakage { command } => commands::breakage::run(&global, &command),
         Command::Fit { command } => commands::fit::run(&global, &command),
