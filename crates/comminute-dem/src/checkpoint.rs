@@ -22,7 +22,7 @@
 //! field and the index, never a panic, a hang or a huge allocation. The library calls it wherever
 //! a world is restored ([`crate::mill::run_mill_from`], [`crate::ore_mill::run_ore_mill_from`],
 //! [`crate::scene::run_scene_from`]), before the checks that the checkpoint is of the same mill or
-//! scene ([`check_scene_checkpoint`] for scenes).
+//! scene (`scene.rs` checks that of a scene).
 
 use serde::de::DeserializeOwned;
 use serde::ser::{self, Serialize};
@@ -30,9 +30,6 @@ use sha2::{Digest, Sha256};
 
 use crate::error::{DemError, Result};
 use crate::mesh::mesh_wall_ids;
-use crate::mill::{MillCheckpoint, MillPhases};
-use crate::ore_mill::OreMillCheckpoint;
-use crate::scene::SceneSpec;
 use crate::state::FREE;
 use crate::walls::{WALL_END_Y0, WALL_END_YL, WALL_SHELL, lifter_wall_id};
 use crate::world::World;
@@ -54,9 +51,9 @@ pub const MAX_PLACEMENT_TRIES: usize = 100_000;
 /// What a checkpoint file holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CheckpointKind {
-    /// A [`MillCheckpoint`] (`dem mill`, `dem run` of a `[mill]`).
+    /// A [`MillCheckpoint`](crate::mill::MillCheckpoint) (`dem mill`, `dem run` of a `[mill]`).
     Mill,
-    /// An [`OreMillCheckpoint`] (`dem run` of a `[mill]` with `[ore]`).
+    /// An [`OreMillCheckpoint`](crate::ore_mill::OreMillCheckpoint) (`dem run` of a `[mill]` with `[ore]`).
     OreMill,
     /// The [`World`] of a scene (`dem run` of a scene).
     Scene,
@@ -93,7 +90,7 @@ fn is_non_negative(x: f64) -> bool {
     x >= 0.0
 }
 
-fn bad(m: String) -> DemError {
+pub(crate) fn bad(m: String) -> DemError {
     DemError::Checkpoint(m)
 }
 
@@ -174,68 +171,6 @@ pub fn open<T: DeserializeOwned>(kind: CheckpointKind, text: &str) -> Result<Ope
     Ok(Opened { value, verified: true })
 }
 
-/// Checks a mill checkpoint before it is continued: its world ([`validate_world`]) and its phase
-/// counters against themselves and against the `phases` of the mill that continues it (a
-/// counter beyond them would run phases longer than the mill's; see
-/// [`crate::mill::run_mill_from`]).
-pub fn validate_mill_checkpoint(cp: &MillCheckpoint, phases: &MillPhases) -> Result<()> {
-    all_finite(cp, "")?;
-    validate_world_at(&cp.world, "world")?;
-    if cp.warmup_end_step < cp.spin_up_step {
-        return Err(bad(format!(
-            "warmup_end_step ({}) is before spin_up_step ({})",
-            cp.warmup_end_step, cp.spin_up_step
-        )));
-    }
-    let end = phases.settle.saturating_add(phases.warmup).max(cp.world.steps);
-    if cp.warmup_end_step > end {
-        return Err(bad(format!(
-            "warmup_end_step ({}) is beyond both this mill's settling and warm-up ({} steps) and the checkpoint's \
-             step ({})",
-            cp.warmup_end_step,
-            phases.settle.saturating_add(phases.warmup),
-            cp.world.steps
-        )));
-    }
-    if cp.world.drum.is_none() {
-        return Err(bad("world.drum is missing: a mill checkpoint has a drum".into()));
-    }
-    Ok(())
-}
-
-/// Checks an ore-mill checkpoint before it is continued: its world ([`validate_world`]), that
-/// the balls and the feed are within the particles ever added, the samples.
-pub fn validate_ore_mill_checkpoint(cp: &OreMillCheckpoint) -> Result<()> {
-    all_finite(cp, "")?;
-    let w = &cp.world;
-    validate_world_at(w, "world")?;
-    if cp.n_balls > w.len() {
-        return Err(bad(format!("n_balls is {}, but world.pos has {} particles", cp.n_balls, w.len())));
-    }
-    if w.breakage.is_none() {
-        return Err(bad("world.breakage is missing: an ore-mill checkpoint has breakage".into()));
-    }
-    if w.drum.is_none() {
-        return Err(bad("world.drum is missing: a mill checkpoint has a drum".into()));
-    }
-    if cp.samples.is_empty() {
-        return Err(bad("samples is empty: an ore-mill checkpoint has the feed's sample at least".into()));
-    }
-    if cp.ore_mass_kg < 0.0 {
-        return Err(bad(format!("ore_mass_kg is {}, below zero", cp.ore_mass_kg)));
-    }
-    for (k, s) in cp.samples.iter().enumerate() {
-        if s.product.passing.len() != s.product.sieves_m.len() {
-            return Err(bad(format!(
-                "samples[{k}].product.passing has {} entries, samples[{k}].product.sieves_m {}",
-                s.product.passing.len(),
-                s.product.sieves_m.len()
-            )));
-        }
-    }
-    Ok(())
-}
-
 /// Checks a world restored from a checkpoint (see the module docs); the errors name the field
 /// (`world.<field>`) and the index.
 pub fn validate_world(w: &World) -> Result<()> {
@@ -244,7 +179,7 @@ pub fn validate_world(w: &World) -> Result<()> {
 }
 
 /// [`validate_world`] without the finiteness of the floats, with the fields named `at.<field>`.
-fn validate_world_at(w: &World, at: &str) -> Result<()> {
+pub(crate) fn validate_world_at(w: &World, at: &str) -> Result<()> {
     let n = w.pos.len();
     let field = |f: &str| format!("{at}.{f}");
     let lengths = [
@@ -584,63 +519,8 @@ fn check_params(at: &str, p: &crate::contact::PairParams) -> Result<()> {
     Ok(())
 }
 
-/// Checks that a checkpoint of a scene is one of `spec` (as mills check theirs): the same
-/// particles (count, radii, masses and materials; a scene whose particles break keeps only its
-/// materials and breakage settings), walls (planes, meshes), contact parameters, gravity and
-/// time step; the duration, the measuring window, the cut-off and the threads may change.
-/// Checks the world first ([`validate_world`]).
-pub fn check_scene_checkpoint(spec: &SceneSpec, w: &World) -> Result<()> {
-    validate_world(w)?;
-    let fresh = spec.build()?;
-    let differs = |what: &str| {
-        Err(bad(format!(
-            "the checkpoint was written for another scene: its {what} differs from this one's (resume with the same \
-             scene; only duration_s, measure_from_s, the cut-off and the threads may change)"
-        )))
-    };
-    if fresh.breakage.is_some() != w.breakage.is_some() {
-        return differs("breakage (one breaks, the other does not)");
-    }
-    match (&fresh.breakage, &w.breakage) {
-        (Some(a), Some(b)) if a.spec != b.spec => return differs("breakage settings"),
-        (None, None) => {
-            let order = w.indices_by_id();
-            let by_id = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-            if w.len() != fresh.len() {
-                return differs(&format!("number of particles ({} against {})", w.len(), fresh.len()));
-            }
-            if by_id(&w.radius) != fresh.radius || by_id(&w.mass) != fresh.mass {
-                return differs("particles (radii or masses)");
-            }
-            if order.iter().map(|&i| w.material[i]).ne(fresh.material.iter().copied()) {
-                return differs("particle materials");
-            }
-        }
-        _ => {}
-    }
-    if w.drum.is_some() {
-        return differs("drum (a scene has none)");
-    }
-    if w.planes != fresh.planes {
-        return differs("planes");
-    }
-    if w.meshes != fresh.meshes {
-        return differs("meshes");
-    }
-    if w.ball_ball != fresh.ball_ball || w.ball_wall != fresh.ball_wall || w.materials != fresh.materials {
-        return differs("contact parameters (materials, restitution, friction, contact law)");
-    }
-    if w.gravity != fresh.gravity {
-        return differs("gravity");
-    }
-    if w.dt.to_bits() != fresh.dt.to_bits() {
-        return differs(&format!("time step ({} s against {} s)", w.dt, fresh.dt));
-    }
-    Ok(())
-}
-
 /// Fails on the first float of `value` that is not finite, naming its path (`at.field[index]`).
-fn all_finite<T: Serialize>(value: &T, at: &str) -> Result<()> {
+pub(crate) fn all_finite<T: Serialize>(value: &T, at: &str) -> Result<()> {
     let mut path = Vec::new();
     if !at.is_empty() {
         path.push(Seg::Field(at.to_string()));

@@ -48,6 +48,7 @@ pub mod dwt;
 pub mod error;
 pub mod events;
 mod lanes;
+pub mod limits;
 pub mod mesh;
 pub mod mill;
 pub mod neighbor;

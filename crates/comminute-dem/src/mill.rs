@@ -1045,7 +1045,7 @@ pub fn run_mill_from(
     let (mut w, spin_up_step, warmup_end_step, windows, resumed_at_s, snapshots_before) = match start {
         None => (spec.build()?, phases.settle, phases.settle + phases.warmup, 0, None, Some(0)),
         Some(cp) => {
-            crate::checkpoint::validate_mill_checkpoint(&cp, &phases)?;
+            validate_mill_checkpoint(&cp, &phases)?;
             spec.check_checkpoint(&cp)?;
             let mut w = cp.world;
             w.set_threads(spec.threads)?;
@@ -1182,6 +1182,35 @@ pub(crate) fn insertion_lattice(r_max: f64, length_m: f64, d: f64) -> Vec<DVec3>
     }
     sites.sort_by(|a, b| a.z.total_cmp(&b.z).then(a.x.total_cmp(&b.x)).then(a.y.total_cmp(&b.y)));
     sites
+}
+
+/// Checks a mill checkpoint before it is continued: its world ([`crate::checkpoint::validate_world`]) and its phase
+/// counters against themselves and against the `phases` of the mill that continues it (a
+/// counter beyond them would run phases longer than the mill's; see
+/// [`crate::mill::run_mill_from`]).
+pub(crate) fn validate_mill_checkpoint(cp: &MillCheckpoint, phases: &MillPhases) -> Result<()> {
+    crate::checkpoint::all_finite(cp, "")?;
+    crate::checkpoint::validate_world_at(&cp.world, "world")?;
+    if cp.warmup_end_step < cp.spin_up_step {
+        return Err(crate::checkpoint::bad(format!(
+            "warmup_end_step ({}) is before spin_up_step ({})",
+            cp.warmup_end_step, cp.spin_up_step
+        )));
+    }
+    let end = phases.settle.saturating_add(phases.warmup).max(cp.world.steps);
+    if cp.warmup_end_step > end {
+        return Err(crate::checkpoint::bad(format!(
+            "warmup_end_step ({}) is beyond both this mill's settling and warm-up ({} steps) and the checkpoint's \
+             step ({})",
+            cp.warmup_end_step,
+            phases.settle.saturating_add(phases.warmup),
+            cp.world.steps
+        )));
+    }
+    if cp.world.drum.is_none() {
+        return Err(crate::checkpoint::bad("world.drum is missing: a mill checkpoint has a drum".into()));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

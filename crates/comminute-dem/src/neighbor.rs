@@ -194,6 +194,14 @@ pub fn nearest_image(mut d: DVec3, period_y: Option<f64>) -> DVec3 {
     d
 }
 
+/// `v` in the order `order` (its item `order[k]` at `k`), when it holds an item per particle
+/// (derived arrays that are empty or stale are left to be rebuilt).
+pub(crate) fn reorder<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
+    if v.len() == order.len() {
+        *v = order.iter().map(|&o| v[o].clone()).collect();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -372,7 +372,7 @@ pub fn run_ore_mill_from(
             (w, n_balls, n_feed, ore_mass, vec![first], Vec::new())
         }
         Some(cp) => {
-            crate::checkpoint::validate_ore_mill_checkpoint(&cp)?;
+            validate_ore_mill_checkpoint(&cp)?;
             check_checkpoint(spec, &cp)?;
             let mut w = cp.world;
             w.set_threads(spec.mill.threads)?;
@@ -481,6 +481,45 @@ fn check_checkpoint(spec: &OreMillSpec, cp: &OreMillCheckpoint) -> Result<()> {
     }
     if cp.samples.last().is_some_and(|s| s.product.sieves_m != spec.sieves_m) {
         return differs("sieves");
+    }
+    Ok(())
+}
+
+/// Checks an ore-mill checkpoint before it is continued: its world ([`crate::checkpoint::validate_world`]), that
+/// the balls and the feed are within the particles ever added, the samples.
+pub(crate) fn validate_ore_mill_checkpoint(cp: &OreMillCheckpoint) -> Result<()> {
+    crate::checkpoint::all_finite(cp, "")?;
+    let w = &cp.world;
+    crate::checkpoint::validate_world_at(w, "world")?;
+    if cp.n_balls > w.len() {
+        return Err(crate::checkpoint::bad(format!(
+            "n_balls is {}, but world.pos has {} particles",
+            cp.n_balls,
+            w.len()
+        )));
+    }
+    if w.breakage.is_none() {
+        return Err(crate::checkpoint::bad("world.breakage is missing: an ore-mill checkpoint has breakage".into()));
+    }
+    if w.drum.is_none() {
+        return Err(crate::checkpoint::bad("world.drum is missing: a mill checkpoint has a drum".into()));
+    }
+    if cp.samples.is_empty() {
+        return Err(crate::checkpoint::bad(
+            "samples is empty: an ore-mill checkpoint has the feed's sample at least".into(),
+        ));
+    }
+    if cp.ore_mass_kg < 0.0 {
+        return Err(crate::checkpoint::bad(format!("ore_mass_kg is {}, below zero", cp.ore_mass_kg)));
+    }
+    for (k, s) in cp.samples.iter().enumerate() {
+        if s.product.passing.len() != s.product.sieves_m.len() {
+            return Err(crate::checkpoint::bad(format!(
+                "samples[{k}].product.passing has {} entries, samples[{k}].product.sieves_m {}",
+                s.product.passing.len(),
+                s.product.sieves_m.len()
+            )));
+        }
     }
     Ok(())
 }

@@ -113,8 +113,8 @@ pub const MAX_PLACEMENT_TRIES: usize = 1_000;
 
 /// The most progeny spheres of one breakage event: the generation stops with an error beyond it
 /// (the count grows as the cube of the parent-to-cut-off size ratio), before the world holds
-/// them. The limit of a whole run, [`crate::world::MAX_PARTICLES`].
-pub const MAX_PROGENY: usize = crate::world::MAX_PARTICLES;
+/// them. The limit of a whole run, [`crate::limits::MAX_PARTICLES`].
+pub const MAX_PROGENY: usize = crate::limits::MAX_PARTICLES;
 
 /// Checks the counts of the progeny settings (`classes_per_octave`, `placement_tries`) against
 /// their bounds.

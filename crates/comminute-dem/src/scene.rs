@@ -437,7 +437,7 @@ pub fn run_scene_observed(
     let resumed = start.is_some();
     let mut w = match start {
         Some(mut w) => {
-            crate::checkpoint::check_scene_checkpoint(spec, &w)?;
+            check_scene_checkpoint(spec, &w)?;
             w.set_threads(spec.threads)?;
             w
         }
@@ -516,6 +516,61 @@ pub fn run_scene_observed(
         events,
         world: w,
     })
+}
+
+/// Checks that a checkpoint of a scene is one of `spec` (as mills check theirs): the same
+/// particles (count, radii, masses and materials; a scene whose particles break keeps only its
+/// materials and breakage settings), walls (planes, meshes), contact parameters, gravity and
+/// time step; the duration, the measuring window, the cut-off and the threads may change.
+/// Checks the world first ([`crate::checkpoint::validate_world`]).
+pub(crate) fn check_scene_checkpoint(spec: &SceneSpec, w: &World) -> Result<()> {
+    crate::checkpoint::validate_world(w)?;
+    let fresh = spec.build()?;
+    let differs = |what: &str| {
+        Err(crate::checkpoint::bad(format!(
+            "the checkpoint was written for another scene: its {what} differs from this one's (resume with the same \
+             scene; only duration_s, measure_from_s, the cut-off and the threads may change)"
+        )))
+    };
+    if fresh.breakage.is_some() != w.breakage.is_some() {
+        return differs("breakage (one breaks, the other does not)");
+    }
+    match (&fresh.breakage, &w.breakage) {
+        (Some(a), Some(b)) if a.spec != b.spec => return differs("breakage settings"),
+        (None, None) => {
+            let order = w.indices_by_id();
+            let by_id = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+            if w.len() != fresh.len() {
+                return differs(&format!("number of particles ({} against {})", w.len(), fresh.len()));
+            }
+            if by_id(&w.radius) != fresh.radius || by_id(&w.mass) != fresh.mass {
+                return differs("particles (radii or masses)");
+            }
+            if order.iter().map(|&i| w.material[i]).ne(fresh.material.iter().copied()) {
+                return differs("particle materials");
+            }
+        }
+        _ => {}
+    }
+    if w.drum.is_some() {
+        return differs("drum (a scene has none)");
+    }
+    if w.planes != fresh.planes {
+        return differs("planes");
+    }
+    if w.meshes != fresh.meshes {
+        return differs("meshes");
+    }
+    if w.ball_ball != fresh.ball_ball || w.ball_wall != fresh.ball_wall || w.materials != fresh.materials {
+        return differs("contact parameters (materials, restitution, friction, contact law)");
+    }
+    if w.gravity != fresh.gravity {
+        return differs("gravity");
+    }
+    if w.dt.to_bits() != fresh.dt.to_bits() {
+        return differs(&format!("time step ({} s against {} s)", w.dt, fresh.dt));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -7,16 +7,16 @@ use crate::error::IoError;
 
 /// Writes `contents` to `path` atomically: a reader sees either the old file or the complete
 /// new one, never a partial write; the temporary file is removed on an error and, through
-/// [`crate::outdir::remove_all_staging`], on an interrupt (a killed process leaves a `.tmp` file).
+/// [`crate::staging::remove_all_staging`], on an interrupt (a killed process leaves a `.tmp` file).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), IoError> {
     let io_err = |error| IoError::Io { path: path.to_path_buf(), error };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| io_err(std::io::Error::other("not a file path")))?;
     let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-    if crate::outdir::interrupted() {
+    if crate::staging::interrupted() {
         return Err(io_err(std::io::Error::other("interrupted")));
     }
-    crate::outdir::register(&tmp);
+    crate::staging::register(&tmp);
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(contents)?;
@@ -26,7 +26,7 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), IoError> {
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
-    crate::outdir::unregister(&tmp);
+    crate::staging::unregister(&tmp);
     result.map_err(io_err)
 }
 

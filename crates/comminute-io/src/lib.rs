@@ -33,6 +33,7 @@ pub mod ore_config;
 pub mod outdir;
 pub mod pbm_config;
 pub mod simulate_config;
+pub mod staging;
 pub mod table;
 pub mod toml_util;
 pub mod vtk;

@@ -25,7 +25,9 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+
+pub use crate::staging::{interrupted, remove_all_staging};
+use crate::staging::{register, unregister};
 
 use serde::{Deserialize, Serialize};
 
@@ -49,53 +51,6 @@ pub struct Manifest {
     /// Every file of the folder (paths relative to it, `/`-separated) and its size in bytes,
     /// kept entries included, the manifest excluded.
     pub files: BTreeMap<String, u64>,
-}
-
-/// Staging folders of the runs in progress in this process, and the temporary files of atomic
-/// writes under way, removed by [`remove_all_staging`].
-static STAGING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
-
-pub(crate) fn register(p: &Path) {
-    if let Ok(mut v) = STAGING.lock() {
-        v.push(p.to_path_buf());
-    }
-}
-
-pub(crate) fn unregister(p: &Path) {
-    if let Ok(mut v) = STAGING.lock() {
-        v.retain(|q| q != p);
-    }
-}
-
-/// Removes the staging folders of every output folder of this process still being written, and
-/// the temporary files of atomic writes under way (for an interrupt handler: after it, no
-/// partial output is left behind).
-///
-/// New atomic writes are refused from the first call on ([`interrupted`]), and the removal is
-/// tried again while a write that had begun still adds a file to a folder being removed.
-pub fn remove_all_staging() {
-    INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
-    let paths = STAGING.lock().map(|v| v.clone()).unwrap_or_default();
-    for _ in 0..50 {
-        for p in &paths {
-            if p.is_dir() {
-                let _ = std::fs::remove_dir_all(p);
-            } else {
-                let _ = std::fs::remove_file(p);
-            }
-        }
-        if paths.iter().all(|p| !p.exists()) {
-            return;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
-}
-
-static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-
-/// Whether [`remove_all_staging`] has been called (the run is being interrupted): writers stop.
-pub fn interrupted() -> bool {
-    INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst)
 }
 
 fn out_err(path: &Path, message: impl Into<String>) -> IoError {

@@ -10,7 +10,7 @@
 //! `beta = ln e / sqrt(ln^2 e + pi^2)` ([`super::beta_from_restitution`]).
 
 use super::TWO_SQRT_5_6;
-use super::law::LawParams;
+use super::law_data::LawParams;
 use super::normal::Elastic;
 use super::num::{Mask, Pick, Real};
 

@@ -60,6 +60,7 @@ use comminute_core::CoreError;
 
 mod damping;
 pub(crate) mod law;
+mod law_data;
 mod normal;
 pub(crate) mod num;
 mod rolling;

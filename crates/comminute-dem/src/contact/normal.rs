@@ -5,7 +5,7 @@
 //!   `F_n,el = 4/3 E* sqrt(R*) delta^(3/2) = 2/3 S_n delta`.
 //! * Linear spring-dashpot (M-34): `F_n,el = K_n delta`, tangential stiffness `K_t`.
 
-use super::law::LawParams;
+use super::law_data::LawParams;
 use super::num::Real;
 
 /// The elastic part of a contact at its overlap.

@@ -1,7 +1,7 @@
 //! Slot 4 of the contact law, rolling friction (M-36; the models of [`RollingModel`]), for one
 //! contact or several ([`super::law`]).
 
-use super::law::LawInput;
+use super::law_data::LawInput;
 use super::num::{Mask, Pick, Real, Vec3};
 use super::{ROLLING_OMEGA_EPS_RAD_S, RollingModel};
 

@@ -5,46 +5,13 @@
 
 use glam::DVec3;
 
-use super::Workspace;
+use super::workspace::{WallCacheKey, Workspace};
 use crate::error::Result;
 use crate::events::CollisionKind;
 use crate::mesh::MeshMotion;
 use crate::neighbor::{build_pairs_periodic, periodic_shift};
 use crate::state::{Contact, WorldState, occupied_slots, reorder};
-use crate::walls::{Drum, DrumPose};
-
-/// The triangles of each mesh that each particle may touch until the next neighbour build
-/// (or until the meshes have moved too far: see [`Workspace::mesh_candidates_fresh`]), so that a
-/// wall query visits a few triangles instead of the grid cells around the particle.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct MeshCandidates {
-    /// The triangles of particle `i` and mesh `m` are `tris[start[i * n_meshes + m] ..
-    /// start[i * n_meshes + m + 1]]`.
-    pub(crate) start: Vec<u32>,
-    pub(crate) tris: Vec<u32>,
-    /// The drum angle (rad) and the world time (s) of the build.
-    pub(crate) theta: f64,
-    pub(crate) time: f64,
-    /// The largest distance of a particle from the drum axis at the build (m).
-    pub(crate) r_max: f64,
-    pub(crate) built: bool,
-    /// Builds so far.
-    pub(crate) builds: u64,
-}
-
-/// What the wall caches (`World::wall_clear`, `World::mesh_candidates`) were built from: a
-/// run keeps them when this is unchanged (the fields are public and may be edited between runs).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub(crate) struct WallCacheKey {
-    pub(crate) n: usize,
-    /// A fingerprint of the radii.
-    pub(crate) radii: u64,
-    pub(crate) skin: f64,
-    pub(crate) drum: Option<Drum>,
-    pub(crate) planes: usize,
-    /// A fingerprint of each mesh: its motion, vertices and triangles.
-    pub(crate) meshes: Vec<u64>,
-}
+use crate::walls::DrumPose;
 
 impl Workspace {
     pub(crate) fn ensure_neighbours(&mut self, s: &mut WorldState) -> Result<()> {

@@ -4,9 +4,9 @@
 
 use glam::DVec3;
 
-use super::PAIR_BLOCK;
-use super::forces::{BlockOut, BlockTotals, ForceCtx, HIT_ACTIVE, HIT_RELEASED, HIT_TOUCHING, PairHit};
-use super::range_of;
+use super::blocks::{BlockOut, BlockTotals, ForceCtx, HIT_ACTIVE, HIT_RELEASED, HIT_TOUCHING, PairHit};
+use super::workspace::PAIR_BLOCK;
+use super::workspace::range_of;
 use crate::contact::law::LawKind;
 use crate::events::CollisionKind;
 use crate::lanes::{F, LaneParams, Lanes, V, Width, contact_forces};

@@ -4,7 +4,7 @@
 
 use glam::DVec3;
 
-use super::forces::{BlockOut, BlockTotals, ForceCtx, WallHit, bits};
+use super::blocks::{BlockOut, BlockTotals, ForceCtx, WallHit, bits};
 use crate::contact::{ContactGeometry, RollingModel, contact_force_pred};
 use crate::events::CollisionKind;
 use crate::mesh::{MESH_WALL_ID_BASE, add_mesh_contacts, is_rotating_mesh_id};
