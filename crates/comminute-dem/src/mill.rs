@@ -14,6 +14,7 @@ use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::{all_finite, bad, validate_world_at};
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::events::CollisionEvent;
@@ -1184,22 +1185,22 @@ pub(crate) fn insertion_lattice(r_max: f64, length_m: f64, d: f64) -> Vec<DVec3>
     sites
 }
 
-/// Checks a mill checkpoint before it is continued: its world ([`crate::checkpoint::validate_world`]) and its phase
-/// counters against themselves and against the `phases` of the mill that continues it (a
-/// counter beyond them would run phases longer than the mill's; see
-/// [`crate::mill::run_mill_from`]).
+/// Checks a mill checkpoint before it is continued: its world
+/// ([`validate_world`](crate::checkpoint::validate_world)) and its phase counters against
+/// themselves and against the `phases` of the mill that continues it (a counter beyond them would
+/// run phases longer than the mill's; see [`crate::mill::run_mill_from`]).
 pub(crate) fn validate_mill_checkpoint(cp: &MillCheckpoint, phases: &MillPhases) -> Result<()> {
-    crate::checkpoint::all_finite(cp, "")?;
-    crate::checkpoint::validate_world_at(&cp.world, "world")?;
+    all_finite(cp, "")?;
+    validate_world_at(&cp.world, "world")?;
     if cp.warmup_end_step < cp.spin_up_step {
-        return Err(crate::checkpoint::bad(format!(
+        return Err(bad(format!(
             "warmup_end_step ({}) is before spin_up_step ({})",
             cp.warmup_end_step, cp.spin_up_step
         )));
     }
     let end = phases.settle.saturating_add(phases.warmup).max(cp.world.steps);
     if cp.warmup_end_step > end {
-        return Err(crate::checkpoint::bad(format!(
+        return Err(bad(format!(
             "warmup_end_step ({}) is beyond both this mill's settling and warm-up ({} steps) and the checkpoint's \
              step ({})",
             cp.warmup_end_step,
@@ -1208,7 +1209,7 @@ pub(crate) fn validate_mill_checkpoint(cp: &MillCheckpoint, phases: &MillPhases)
         )));
     }
     if cp.world.drum.is_none() {
-        return Err(crate::checkpoint::bad("world.drum is missing: a mill checkpoint has a drum".into()));
+        return Err(bad("world.drum is missing: a mill checkpoint has a drum".into()));
     }
     Ok(())
 }

@@ -26,6 +26,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::breakage::{BreakageSpec, OreProduct, OreSpec, T10Energy};
+use crate::checkpoint::{all_finite, bad, validate_world_at};
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, compliance_share, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::events::{CollisionEvent, CollisionKind};
@@ -485,36 +486,31 @@ fn check_checkpoint(spec: &OreMillSpec, cp: &OreMillCheckpoint) -> Result<()> {
     Ok(())
 }
 
-/// Checks an ore-mill checkpoint before it is continued: its world ([`crate::checkpoint::validate_world`]), that
-/// the balls and the feed are within the particles ever added, the samples.
+/// Checks an ore-mill checkpoint before it is continued: its world
+/// ([`validate_world`](crate::checkpoint::validate_world)), that the balls and the feed are within
+/// the particles ever added, the samples.
 pub(crate) fn validate_ore_mill_checkpoint(cp: &OreMillCheckpoint) -> Result<()> {
-    crate::checkpoint::all_finite(cp, "")?;
+    all_finite(cp, "")?;
     let w = &cp.world;
-    crate::checkpoint::validate_world_at(w, "world")?;
+    validate_world_at(w, "world")?;
     if cp.n_balls > w.len() {
-        return Err(crate::checkpoint::bad(format!(
-            "n_balls is {}, but world.pos has {} particles",
-            cp.n_balls,
-            w.len()
-        )));
+        return Err(bad(format!("n_balls is {}, but world.pos has {} particles", cp.n_balls, w.len())));
     }
     if w.breakage.is_none() {
-        return Err(crate::checkpoint::bad("world.breakage is missing: an ore-mill checkpoint has breakage".into()));
+        return Err(bad("world.breakage is missing: an ore-mill checkpoint has breakage".into()));
     }
     if w.drum.is_none() {
-        return Err(crate::checkpoint::bad("world.drum is missing: a mill checkpoint has a drum".into()));
+        return Err(bad("world.drum is missing: a mill checkpoint has a drum".into()));
     }
     if cp.samples.is_empty() {
-        return Err(crate::checkpoint::bad(
-            "samples is empty: an ore-mill checkpoint has the feed's sample at least".into(),
-        ));
+        return Err(bad("samples is empty: an ore-mill checkpoint has the feed's sample at least".into()));
     }
     if cp.ore_mass_kg < 0.0 {
-        return Err(crate::checkpoint::bad(format!("ore_mass_kg is {}, below zero", cp.ore_mass_kg)));
+        return Err(bad(format!("ore_mass_kg is {}, below zero", cp.ore_mass_kg)));
     }
     for (k, s) in cp.samples.iter().enumerate() {
         if s.product.passing.len() != s.product.sieves_m.len() {
-            return Err(crate::checkpoint::bad(format!(
+            return Err(bad(format!(
                 "samples[{k}].product.passing has {} entries, samples[{k}].product.sieves_m {}",
                 s.product.passing.len(),
                 s.product.sieves_m.len()

@@ -45,6 +45,7 @@ use glam::DVec3;
 use serde::Serialize;
 
 use crate::breakage::{BreakageCounts, BreakageRecord, BreakageSpec, OreProduct, OreSpec, T10Energy};
+use crate::checkpoint::{bad, validate_world};
 use crate::contact::{ElasticMaterial, NormalModel, PairParams, RollingModel, compliance_share, rayleigh_time};
 use crate::error::{DemError, Result};
 use crate::events::CollisionEvent;
@@ -524,10 +525,10 @@ pub fn run_scene_observed(
 /// time step; the duration, the measuring window, the cut-off and the threads may change.
 /// Checks the world first ([`crate::checkpoint::validate_world`]).
 pub(crate) fn check_scene_checkpoint(spec: &SceneSpec, w: &World) -> Result<()> {
-    crate::checkpoint::validate_world(w)?;
+    validate_world(w)?;
     let fresh = spec.build()?;
     let differs = |what: &str| {
-        Err(crate::checkpoint::bad(format!(
+        Err(bad(format!(
             "the checkpoint was written for another scene: its {what} differs from this one's (resume with the same \
              scene; only duration_s, measure_from_s, the cut-off and the threads may change)"
         )))

@@ -60,7 +60,7 @@ impl std::ops::DerefMut for World {
 
 impl From<WorldState> for World {
     fn from(state: WorldState) -> Self {
-        Self { state, work: Workspace::with_threads(1) }
+        Self { state, work: Workspace::default() }
     }
 }
 

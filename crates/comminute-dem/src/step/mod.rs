@@ -38,12 +38,6 @@ pub(crate) use workspace::{
 };
 
 impl Workspace {
-    /// A workspace for a world on `threads` threads (at least one); the team starts at the
-    /// first run.
-    pub(crate) fn with_threads(threads: usize) -> Self {
-        Self { threads: threads.max(1), ..Self::default() }
-    }
-
     /// The stage of breakage after the drift: evaluates the ended loading episodes and replaces
     /// the broken particles by their progeny ([`WorldState::break_pending`]); with the energy
     /// check of the breakage settings on, it books the largest jump of the mechanical energy
