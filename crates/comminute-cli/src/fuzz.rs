@@ -435,9 +435,9 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
         }
         Entry::Sweep => {
             let cfg = comminute_io::simulate_config::read_simulate_config(file)?;
-            for p in crate::commands::sweep::grid(&cfg)? {
+            for p in comminute_sim::sweep::grid(&cfg)? {
                 p.mill.validate(&cfg.path, "sweep point")?;
-                crate::commands::sweep::conditions(&p.mill)?;
+                comminute_sim::sweep::conditions(&p.mill)?;
             }
             dem_steps(mill_world(&cfg.mill)?)?
         }
@@ -445,7 +445,7 @@ fn run_case(entry: Entry, target: &str, file: &Path, dir: &Path) -> anyhow::Resu
             let text = std::fs::read(file)?;
             let text = String::from_utf8(text)?;
             let cfg = comminute_io::simulate_config::parse_simulate_config(file, &text)?;
-            crate::commands::simulate_core::material(&global, &cfg, &cfg.material)?;
+            comminute_sim::mechanistic::material(global.library()?, &cfg, &cfg.material)?;
             dem_steps(mill_world(&cfg.mill)?)?
         }
         Entry::Dwt => {

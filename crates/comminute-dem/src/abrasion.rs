@@ -365,7 +365,7 @@ pub fn stressing_events(
 /// Runs the simulated tumbling test: the mill of [`AbrasionTestSpec::mill_spec`] settles, warms
 /// up and measures `window_s`; the rocks' events are counted at each cut-off and scaled to the
 /// test's duration. `progress(fraction)` as for [`run_mill`].
-pub fn run_abrasion_test(spec: &AbrasionTestSpec, progress: &mut dyn FnMut(f64)) -> Result<AbrasionResult> {
+pub fn run_abrasion_test(spec: &AbrasionTestSpec, progress: &mut dyn crate::Progress) -> Result<AbrasionResult> {
     let mill_spec = spec.mill_spec()?;
     let n_rocks = spec.rock_count();
     let mill = run_mill(&mill_spec, progress)?;

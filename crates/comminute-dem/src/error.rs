@@ -36,6 +36,12 @@ pub enum DemError {
     /// A triangle mesh (STL) could not be read or is unusable.
     #[error("mesh: {0}")]
     Mesh(String),
+    /// The run's progress observer stopped it ([`crate::progress::Stoppable`]): no result.
+    #[error("stopped at {:.1} % of the run, on request", 100.0 * fraction_done)]
+    Stopped {
+        /// Fraction of the run's steps done when it stopped.
+        fraction_done: f64,
+    },
 }
 
 /// Shorthand result type.

@@ -54,6 +54,7 @@ pub mod mill;
 pub mod neighbor;
 pub mod ore_mill;
 pub mod progeny;
+pub mod progress;
 pub mod reference;
 pub mod scene;
 pub mod spectrum;
@@ -65,3 +66,4 @@ pub mod walls;
 pub mod world;
 
 pub use error::{DemError, Result};
+pub use progress::{Progress, Stoppable};

@@ -1005,9 +1005,9 @@ fn insertion_order(counts: &[BallCount]) -> Vec<usize> {
     order
 }
 
-/// Runs the mill: settle, spin up to speed, warm up, measure. `progress(fraction)` is called
-/// now and then with the fraction of the steps done.
-pub fn run_mill(spec: &MillSpec, progress: &mut dyn FnMut(f64)) -> Result<MillResult> {
+/// Runs the mill: settle, spin up to speed, warm up, measure. `progress` is told now and then
+/// the fraction of the steps done, and may stop the run ([`crate::progress`]).
+pub fn run_mill(spec: &MillSpec, progress: &mut dyn crate::Progress) -> Result<MillResult> {
     run_mill_from(spec, None, progress, None)
 }
 
@@ -1018,7 +1018,7 @@ pub type Snapshot<'a> = &'a mut dyn FnMut(&World) -> Result<()>;
 /// measuring window (for VTK output): `(every_s, snapshot)`.
 pub fn run_mill_observed(
     spec: &MillSpec,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn crate::Progress,
     snapshot: Option<(f64, Snapshot<'_>)>,
 ) -> Result<MillResult> {
     run_mill_from(spec, None, progress, snapshot)
@@ -1037,7 +1037,7 @@ pub fn run_mill_observed(
 pub fn run_mill_from(
     spec: &MillSpec,
     start: Option<MillCheckpoint>,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn crate::Progress,
     mut snapshot: Option<(f64, Snapshot<'_>)>,
 ) -> Result<MillResult> {
     let ball_sizes = spec.ball_counts()?;
@@ -1070,7 +1070,7 @@ pub fn run_mill_from(
             w.run(k)?;
             left -= k;
             *done += k;
-            progress(*done as f64 / total as f64);
+            crate::progress::report(progress, *done as f64 / total as f64)?;
         }
         Ok(())
     };
@@ -1117,7 +1117,7 @@ pub fn run_mill_from(
     let split = [tot.e_normal / tot.time, tot.e_tangential / tot.time, tot.e_rolling / tot.time];
     let power_diss = split.iter().sum::<f64>();
     let toe_shoulder = w.shell_histogram.as_ref().and_then(|h| h.smoothed(2).toe_shoulder(0.10));
-    progress(1.0);
+    crate::progress::report(progress, 1.0)?;
     Ok(MillResult {
         n_balls: w.len(),
         ball_sizes,

@@ -329,7 +329,7 @@ impl OreMillSpec {
 }
 
 /// Runs a batch grind; `progress` gets the fraction done.
-pub fn run_ore_mill(spec: &OreMillSpec, progress: &mut dyn FnMut(f64)) -> Result<OreMillResult> {
+pub fn run_ore_mill(spec: &OreMillSpec, progress: &mut dyn crate::Progress) -> Result<OreMillResult> {
     run_ore_mill_observed(spec, progress, &mut |_| Ok(()))
 }
 
@@ -337,7 +337,7 @@ pub fn run_ore_mill(spec: &OreMillSpec, progress: &mut dyn FnMut(f64)) -> Result
 /// first (e.g. to write snapshots); its error stops the run.
 pub fn run_ore_mill_observed(
     spec: &OreMillSpec,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn crate::Progress,
     observer: &mut dyn FnMut(&World) -> Result<()>,
 ) -> Result<OreMillResult> {
     run_ore_mill_from(spec, None, progress, observer)
@@ -353,7 +353,7 @@ pub fn run_ore_mill_observed(
 pub fn run_ore_mill_from(
     spec: &OreMillSpec,
     start: Option<OreMillCheckpoint>,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn crate::Progress,
     observer: &mut dyn FnMut(&World) -> Result<()>,
 ) -> Result<OreMillResult> {
     let resumed_at_s = start.as_ref().map(|cp| cp.world.time);
@@ -418,7 +418,7 @@ pub fn run_ore_mill_from(
             particle_steps_per_s: p_steps / tw.elapsed().as_secs_f64().max(1e-12),
         });
         observer(&w)?;
-        progress(done as f64 / total_steps as f64);
+        crate::progress::report(progress, done as f64 / total_steps as f64)?;
     }
     let wall_s = t0.elapsed().as_secs_f64();
     let tot = w.totals;

@@ -413,7 +413,7 @@ impl SceneBreakage {
 }
 
 /// Runs a scene; `progress` gets the fraction done.
-pub fn run_scene(spec: &SceneSpec, progress: &mut dyn FnMut(f64)) -> Result<SceneResult> {
+pub fn run_scene(spec: &SceneSpec, progress: &mut dyn crate::Progress) -> Result<SceneResult> {
     run_scene_from(spec, None, progress)
 }
 
@@ -421,7 +421,11 @@ pub fn run_scene(spec: &SceneSpec, progress: &mut dyn FnMut(f64)) -> Result<Scen
 /// e.g. [`SceneResult::world`] serialised and read back) or, when `None`, from the scene's
 /// initial state. A resumed run continues exactly the trajectory of an uninterrupted one; its
 /// measuring window starts at `max(spec.measure_from_s, start time)`.
-pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn FnMut(f64)) -> Result<SceneResult> {
+pub fn run_scene_from(
+    spec: &SceneSpec,
+    start: Option<World>,
+    progress: &mut dyn crate::Progress,
+) -> Result<SceneResult> {
     run_scene_observed(spec, start, progress, None)
 }
 
@@ -431,7 +435,7 @@ pub fn run_scene_from(spec: &SceneSpec, start: Option<World>, progress: &mut dyn
 pub fn run_scene_observed(
     spec: &SceneSpec,
     start: Option<World>,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn crate::Progress,
     mut snapshot: Option<(f64, crate::mill::Snapshot<'_>)>,
 ) -> Result<SceneResult> {
     comminute_core::error::positive("duration_s", spec.duration_s)?;
@@ -482,7 +486,7 @@ pub fn run_scene_observed(
         {
             f(&w)?;
         }
-        progress(done as f64 / steps as f64);
+        crate::progress::report(progress, done as f64 / steps as f64)?;
     }
     let wall_s = t0.elapsed().as_secs_f64();
     let mut opts = SpectrumOptions::new(spec.measure_from_s.max(t_begin), w.time + 0.5 * w.dt);

@@ -14,7 +14,6 @@ pub mod power;
 pub mod psd;
 pub mod scaleup;
 pub mod simulate;
-pub mod simulate_core;
 pub mod simulate_report;
 pub mod sweep;
 pub mod validate;

@@ -1,8 +1,8 @@
 //! `comminute simulate [CONFIG.toml] --out DIR`: DEM of the mill -> collision spectra ->
 //! mechanistic batch grinding of the material (M-40 .. M-43) -> rates, fits and a report.
 //!
-//! The pieces (`dem_record`, `environment`, `mechanistic`) are in `simulate_core`, shared with
-//! `comminute sweep`; the files in `simulate_report`.
+//! The pipeline is the library's (`comminute_sim::simulate`); this command reads the
+//! configuration, draws the progress bar, writes the files (`simulate_report`) and the table.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -13,12 +13,11 @@ use comminute_io::simulate_config::{
     DEFAULT_SIMULATE_TOML, EnvironmentSource, parse_simulate_config, read_simulate_config,
 };
 
+use comminute_sim::mechanistic::{austin_s1, k_at_1mm, max_rate_position, p80_label_um, size_of_max_rate};
+use comminute_sim::simulate::{RunOptions, config_material, simulate};
+
 use crate::Global;
-use crate::commands::simulate_core::{
-    austin_s1, dem_record, environment, holdup_kg, k_at_1mm, material, max_rate_position, mechanistic,
-    median_collision_energy_j, p80_label_um, size_of_max_rate,
-};
-use crate::common::{begin_output, json, num};
+use crate::common::{begin_output, json, num, progress_bar, progress_update};
 
 /// Options of `simulate`.
 #[derive(Args, Debug)]
@@ -51,7 +50,8 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
         Some(p) => read_simulate_config(p)?,
         None => parse_simulate_config(Path::new("<default>"), DEFAULT_SIMULATE_TOML)?,
     };
-    let mat = material(global, &cfg, &cfg.material)?;
+    let lib = global.library()?;
+    config_material(lib, &cfg)?;
     // The output folder is staged before the computing starts (an unwritable --out fails now).
     let spectra = match &cfg.environment {
         EnvironmentSource::Tables { ball_ball, ball_wall, .. } => {
@@ -60,27 +60,17 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
         EnvironmentSource::Dem => [None, None],
     };
     let od = begin_output(global, &a.out, &[a.config.as_deref(), spectra[0], spectra[1]], &[])?;
-    let dem = match cfg.environment {
-        EnvironmentSource::Dem => {
-            // One mill: all cores (a sweep runs its mills one per core instead).
-            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-            Some(dem_record(&cfg.mill, a.quiet || global.json, threads, a.allow_large)?)
-        }
-        EnvironmentSource::Tables { .. } => None,
-    };
-    let (env, power_w) = environment(&cfg, dem.as_ref())?;
-    let holdup = holdup_kg(&cfg, &cfg.mill, &mat)?;
-    let mech = mechanistic(&cfg, &mat, &env, holdup)?;
-    let summary = crate::commands::simulate_report::write_outputs(
-        od.path(),
-        &cfg,
-        &mat,
-        dem.as_ref(),
-        &env,
-        power_w,
-        &mech,
-        t_start.elapsed().as_secs_f64(),
-    )?;
+    let is_dem = matches!(cfg.environment, EnvironmentSource::Dem);
+    let bar = progress_bar("DEM ", a.quiet || global.json || !is_dem);
+    // One mill: all cores (a sweep runs its mills one per core instead).
+    let opts = RunOptions { threads: 0, allow_large: a.allow_large };
+    let sim = simulate(&cfg, lib, &opts, &mut |f: f64| progress_update(&bar, f))?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let summary = crate::commands::simulate_report::write_outputs(od.path(), &sim, t_start.elapsed().as_secs_f64())?;
+    let (mat, dem, env, power_w, holdup, mech) =
+        (&sim.material, &sim.dem, &sim.environment, sim.power_w, sim.holdup_kg, &sim.mechanistic);
     od.finish("simulate")?;
     if global.json {
         return json(&summary);
@@ -99,7 +89,7 @@ pub fn run(global: &Global, a: &SimulateArgs) -> Result<String> {
     s.push_str(&format!(
         "collisions {} /s (median {} mJ), power {} W, hold-up {} kg, P/M {} kW/t\n",
         num(env.frequency_per_s()),
-        median_collision_energy_j(dem.as_ref(), &env).map_or("n/a".into(), |e| num(e * 1e3)),
+        sim.median_collision_energy_j().map_or("n/a".into(), |e| num(e * 1e3)),
         power_w.map_or("n/a".into(), num),
         num(holdup),
         power_w.map_or("n/a".into(), |p| num(p / holdup))

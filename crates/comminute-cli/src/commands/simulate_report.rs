@@ -6,17 +6,13 @@ use std::path::Path;
 use anyhow::Result;
 use comminute_core::Material;
 use comminute_io::simulate_config::SimulateConfig;
-use comminute_mechanistic::CollisionEnvironment;
 use comminute_report::{
     Block, Chart, HtmlTable, Report, Section, Series, fmt_num, fmt_sig, render_html, render_png, render_svg,
 };
-use serde_json::json;
 
-use super::simulate_core::{
-    BOND_DRY_FACTOR, DemRecord, Mechanistic, austin_json, austin_s1, bond_p80_m, max_rate_position, p80_label_um,
-    size_of_max_rate, surface_rates_per_s,
-};
 use crate::common::write_file;
+use comminute_sim::mechanistic::{Mechanistic, austin_s1, k_at_1mm, max_rate_position, p80_label_um, size_of_max_rate};
+use comminute_sim::simulate::Simulation;
 
 const W: u32 = 900;
 const H: u32 = 560;
@@ -38,86 +34,21 @@ fn opt(x: Option<f64>, scale: f64) -> String {
     x.map_or_else(|| "n/a".into(), |v| fmt_num(v * scale))
 }
 
-/// Writes every output file and returns the summary (also written as summary.json).
-#[allow(clippy::too_many_arguments)]
-pub fn write_outputs(
-    out: &Path,
-    cfg: &SimulateConfig,
-    mat: &Material,
-    dem: Option<&DemRecord>,
-    env: &CollisionEnvironment,
-    power_w: Option<f64>,
-    mech: &Mechanistic,
-    wall_s: f64,
-) -> Result<serde_json::Value> {
+/// Writes every output file of simulation `sim` and returns its summary (also written as
+/// summary.json), `wall_s` the run's wall-clock seconds.
+pub fn write_outputs(out: &Path, sim: &Simulation, wall_s: f64) -> Result<serde_json::Value> {
+    let (cfg, mat, dem, env, mech) = (&sim.config, &sim.material, sim.dem.as_ref(), &sim.environment, &sim.mechanistic);
     let sieves = &cfg.sieves;
     let n = sieves.n_classes();
     let holdup = mech.model.holdup_kg();
     let times_min: Vec<f64> = mech.batch.times_s.iter().map(|t| t / 60.0).collect();
-    let specific_power_kw_t = power_w.map(|p| p / holdup); // W/kg = kW/t
+    let specific_power_kw_t = sim.specific_power_kw_t();
     // S1: the rate at 1 mm (the Austin fit's S1, without the nipping term, is in "austin").
-    let s1 = super::simulate_core::k_at_1mm(&mech.rates);
-    let surface = surface_rates_per_s(mech);
-    let bond = bond_p80_m(mat, cfg.mill.diameter_m, specific_power_kw_t, &mech.batch.times_s, mech.p80_m[0]);
+    let s1 = k_at_1mm(&mech.rates);
+    let bond = sim.bond_p80_m();
 
     // ---- summary.json
-    let summary = json!({
-        "material": mat.name,
-        "mill": {
-            "diameter_m": cfg.mill.diameter_m, "length_m": cfg.mill.length_m, "speed_fraction": cfg.mill.speed_fraction,
-            "ball_filling": cfg.mill.ball_filling, "ball_mm": cfg.mill.ball_mm, "liner": cfg.mill.liner,
-            "lifters": cfg.mill.lifters, "rolling": cfg.mill.rolling,
-        },
-        "spectrum_source": if dem.is_some() { "dem" } else { "tables" },
-        "dem": dem.map(|d| json!({
-            "n_balls": d.n_balls, "rpm": d.rpm, "power_torque_w": d.power_w, "power_dissipation_w": d.power_dissipation_w,
-            "measured_s": d.measured_s, "cutoff_j": d.cutoff_j, "wall_s": d.wall_s, "particle_steps_per_s": d.particle_steps_per_s,
-            "toe_deg": d.toe_shoulder_deg.map(|t| t.0), "shoulder_deg": d.toe_shoulder_deg.map(|t| t.1),
-        })),
-        "power_w": power_w,
-        "holdup_kg": holdup,
-        "specific_power_kw_t": specific_power_kw_t,
-        "collision_frequency_per_s": env.frequency_per_s(),
-        "median_collision_energy_j": crate::commands::simulate_core::median_collision_energy_j(dem, env),
-        "collision_types": env.types.iter().map(|t| json!({
-            "type": t.name, "frequency_per_s": t.frequency_per_s, "median_energy_j": t.median_energy_j(),
-            "mean_energy_j": t.mean_energy_j(), "dissipation_w": t.power_w(), "bins": t.bins.len(),
-            "k_g_m": t.geometry.k_g_m, "k_e_pa": t.geometry.k_e_pa,
-        })).collect::<Vec<_>>(),
-        "S1_per_min": s1,
-        "austin": austin_json(&mech.austin),
-        "size_of_max_rate_mm": size_of_max_rate(&mech.rates).map(|d| d * 1e3),
-        "max_rate_position": max_rate_position(&mech.rates),
-        "austin_S1_per_min": austin_s1(&mech.austin).ok(),
-        "austin_S1_note": austin_s1(&mech.austin).err(),
-        "k_per_min": mech.rates.iter().zip(&surface).map(|(r, su)| json!({
-            "class": r.class, "upper_mm": r.upper_m * 1e3, "lower_mm": r.lower_m * 1e3, "size_mm": r.size_m * 1e3,
-            "k_per_min": r.rate_per_s * 60.0, "std_error_per_min": r.std_error_per_s.map(|s| s * 60.0),
-            "surface_rate_per_min": su * 60.0, "surface_share": if r.rate_per_s > 0.0 { Some(su / r.rate_per_s) } else { None },
-            "r2": r.r2, "points_used": r.points_used, "initial_k_per_min": r.initial_rate_per_s * 60.0,
-        })).collect::<Vec<_>>(),
-        "p80_um": times_min.iter().zip(&mech.p80_m).enumerate().map(|(k, (t, p))| json!({
-            "time_min": t, "p80_um": p.map(|v| v * 1e6),
-            "bond_p80_um": bond.as_ref().map(|b| b[k] * 1e6),
-        })).collect::<Vec<_>>(),
-        "bond": mat.bond_wi_kwh_t.map(|wi| json!({
-            "work_index_kwh_t": wi, "dry_factor": BOND_DRY_FACTOR, "diameter_factor": (2.44 / cfg.mill.diameter_m).powf(0.2),
-            "note": "Bond's law at the DEM's specific power P/M, from the feed's P80: a check of the product's fineness",
-        })),
-        "feed_retained": cfg.feed,
-        "classes": mech.model.classes().iter().enumerate().map(|(i, c)| json!({
-            "class": i + 1, "size_mm": c.size_m * 1e3, "particle_mass_kg": c.particle_mass_kg, "e50_j_kg": c.e50_j_kg,
-            "sigma": c.sigma, "capture_rate_per_s": c.capture_rate_per_s, "mean_n_cap": c.mean_n_cap,
-            "mean_specific_energy_j_kg": c.mean_specific_energy_j_kg, "energy_nodes": c.nodes,
-        })).collect::<Vec<_>>(),
-        "kappa_surface_breakage": mech.model.kappa(),
-        "kappa_source": kappa_source(cfg, mat),
-        "model": {"damage": cfg.damage, "surface_breakage": cfg.surface_breakage, "capture_young_pa": cfg.young_pa,
-                  "capture_poisson": cfg.poisson, "bed": cfg.bed, "bins_per_decade": cfg.bins_per_decade,
-                  "discretisation": cfg.discretisation},
-        "solver": mech.batch.stats,
-        "wall_s": {"total": wall_s, "batch": mech.wall_s[0], "rates": mech.wall_s[1]},
-    });
+    let summary = sim.summary(wall_s);
     write_file(&out.join("summary.json"), &serde_json::to_string_pretty(&summary)?)?;
     write_file(&out.join("config.toml"), &cfg.text)?;
 
@@ -274,7 +205,7 @@ pub fn write_outputs(
         ("feed".into(), feed_label(cfg)),
         (
             "surface breakage kappa (per stressing event, M-40a)".into(),
-            format!("{} ({})", fmt_sig(mech.model.kappa(), 3), kappa_source(cfg, mat)),
+            format!("{} ({})", fmt_sig(mech.model.kappa(), 3), sim.kappa_source()),
         ),
         ("capture: media modulus".into(), format!("{} GPa, nu = {}", fmt_num(cfg.young_pa / 1e9), cfg.poisson)),
     ];
@@ -366,7 +297,7 @@ pub fn write_outputs(
                 paragraphs: vec![format!(
                     "{} collisions per second above the cut-off, median energy {} mJ; the spectra are the bins the model used (M-39).",
                     fmt_num(env.frequency_per_s()),
-                    opt(crate::commands::simulate_core::median_collision_energy_j(dem, env), 1e3)
+                    opt(sim.median_collision_energy_j(), 1e3)
                 )],
                 blocks: vec![Block::Figure { svg: svg_spectrum, caption: "Cumulative distribution of the collision energies per type.".into(), png_file: Some("spectrum.png".into()) }],
             },
@@ -481,18 +412,4 @@ pub fn pbm_export(cfg: &SimulateConfig, mat: &Material, mech: &Mechanistic) -> R
     }
     s.push_str("]\n\n[mill.perfect_mixing]\nq_max_per_min = 0.2\n");
     Ok(s)
-}
-
-/// Where the surface-breakage fraction of a run comes from: the configuration's `[model] kappa`,
-/// the material's (with its source), or surface breakage off.
-pub fn kappa_source(cfg: &SimulateConfig, mat: &Material) -> String {
-    if !cfg.surface_breakage {
-        "surface breakage off".into()
-    } else if cfg.kappa.is_some() {
-        "[model] kappa of the configuration".into()
-    } else if mat.kappa_source.is_empty() {
-        format!("material {}", mat.name)
-    } else {
-        mat.kappa_source.clone()
-    }
 }

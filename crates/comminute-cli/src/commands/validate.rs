@@ -26,13 +26,13 @@ use comminute_report::{
 use rayon::prelude::*;
 use serde_json::json;
 
-use super::simulate_core::{
-    DemRecord, Mechanistic, austin_s1, dem_median_energy_j, k_at_1mm, material, max_rate_position, mechanistic_of_dem,
-    size_of_max_rate,
-};
-use super::sweep::conditions;
 use crate::Global;
 use crate::common::{json, progress_bar, progress_update, table, write_file};
+use comminute_sim::mechanistic::{
+    Mechanistic, austin_s1, k_at_1mm, material, max_rate_position, mechanistic_of_dem, size_of_max_rate,
+};
+use comminute_sim::record::{DemRecord, dem_median_energy_j};
+use comminute_sim::sweep::conditions;
 
 /// `validate` subcommands.
 #[derive(Subcommand, Debug)]
@@ -342,7 +342,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
     let plan = plan(&cfg.mill, a.quick);
     let cases = plan.cases();
     for c in &cases {
-        material(global, &cfg, &c.material)?;
+        material(global.library()?, &cfg, &c.material)?;
     }
     let mut mills = plan.mills();
     mills.sort_by(|x, y| dem_cost(y).total_cmp(&dem_cost(x)));
@@ -366,7 +366,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
     let dems: Vec<(MillToml, DemRecord, bool)> = mills
         .par_iter()
         .map(|m| {
-            let (rec, cached) = super::sweep::cached_dem(m, &cache, false)?;
+            let (rec, cached) = comminute_sim::sweep::cached_dem(m, &cache, false, &mut |_| {})?;
             let mut d = done.lock().expect("progress lock");
             *d += dem_cost(m);
             progress_update(&bar, *d / total_cost);
@@ -381,7 +381,7 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
         .par_iter()
         .map(|c| -> Result<Outcome> {
             let dem = &dems.iter().find(|d| d.0 == c.mill).expect("every mill ran").1;
-            let (mech, holdup_kg, _) = mechanistic_of_dem(global, &cfg, &c.mill, &c.material, dem)
+            let (mech, holdup_kg, _) = mechanistic_of_dem(global.library()?, &cfg, &c.mill, &c.material, dem)
                 .with_context(|| format!("{} in {:?}", c.material, c.mill))?;
             Ok(Outcome { mech, holdup_kg, power_w: dem.power_w })
         })
