@@ -44,6 +44,22 @@ fn mask_json(v: &mut serde_json::Value, manifest: bool) {
     }
 }
 
+/// `line` with every number (a run of digits and points) as one `#`, whatever its length.
+fn mask_numbers(line: &str) -> String {
+    let mut out = String::new();
+    let mut in_number = false;
+    for c in line.chars() {
+        let digit = c.is_ascii_digit() || (in_number && c == '.');
+        if digit && !in_number {
+            out.push('#');
+        } else if !digit {
+            out.push(c);
+        }
+        in_number = digit;
+    }
+    out
+}
+
 /// A file's bytes with the machine's measures masked.
 fn masked(path: &Path) -> Vec<u8> {
     let bytes = std::fs::read(path).unwrap();
@@ -59,7 +75,7 @@ fn masked(path: &Path) -> Vec<u8> {
             .lines()
             .map(|l| {
                 if l.contains("wall") || l.contains("steps_per_s") || l.contains("steps/s") {
-                    l.chars().map(|c| if c.is_ascii_digit() { '#' } else { c }).collect()
+                    mask_numbers(l)
                 } else {
                     l.to_string()
                 }
@@ -149,8 +165,40 @@ fn an_ore_mill_grind_writes_the_files_of_the_earlier_version() {
 }
 
 #[test]
+fn a_dem_mill_writes_the_files_of_the_earlier_version() {
+    let mill = [
+        "dem",
+        "mill",
+        "--diameter-m",
+        "0.15",
+        "--length-m",
+        "0.1",
+        "--ball-filling",
+        "0.2",
+        "--ball-mm",
+        "20",
+        "--settle-s",
+        "0.05",
+        "--warmup-revolutions",
+        "0.02",
+        "--measure-revolutions",
+        "0.3",
+        "--collisions",
+    ];
+    compare("dem-mill-small", &mill);
+}
+
+#[test]
+fn a_dem_scene_writes_the_files_of_the_earlier_version() {
+    compare("dem-two-balls", &["dem", "run", "examples/dem-two-balls.toml"]);
+    compare("dem-impact-breakage", &["dem", "run", "examples/dem-impact-breakage.toml"]);
+}
+
+#[test]
 fn masking_hides_the_machine_s_measures_and_nothing_else() {
     let mut v = serde_json::json!({"wall_s": 1.5, "dem": {"particle_steps_per_s": 2.0, "rpm": 82.1}, "k": [1, 2]});
     mask_json(&mut v, false);
     assert_eq!(v, serde_json::json!({"wall_s": null, "dem": {"particle_steps_per_s": null, "rpm": 82.1}, "k": [1, 2]}));
+    assert_eq!(mask_numbers("5.562 W, 0.585 s wall"), mask_numbers("5.562 W, 12.1 s wall"));
+    assert_eq!(mask_numbers("5.562 W, 0.585 s wall"), "# W, # s wall");
 }

@@ -1,5 +1,6 @@
 //! The main job's pipeline as a library, for every front end (the `comminute` CLI, the Python
-//! package): the DEM of a mill and its record ([`record`]), the collision environment of the
+//! package): the DEM of a mill and its record ([`record`]), the summaries of DEM runs of mills
+//! and scenes ([`dem_run`]), the collision environment of the
 //! mechanistic model ([`environment`]), the model's batch grinding, rates and derived
 //! quantities ([`mechanistic`]), the whole simulation and its summary ([`simulate`]), sweeps
 //! over mill conditions and materials with their DEM cache ([`sweep`]), and the
@@ -24,6 +25,7 @@
 //! # Ok::<(), comminute_sim::SimError>(())
 //! ```
 
+pub mod dem_run;
 pub mod environment;
 pub mod error;
 pub mod mechanistic;

@@ -9,11 +9,10 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use comminute_dem::checkpoint;
 use comminute_dem::contact::RollingModel;
-use comminute_dem::mesh::TriMesh;
-use comminute_dem::mill::{Liner, MillCheckpoint, MillResult, MillSpec, run_mill_from};
+use comminute_dem::mill::{Liner, MillCheckpoint, MillSpec, run_mill_from};
 use comminute_dem::reference::liggghts_reference;
 use comminute_io::simulate_config::{LinerKind, MillToml};
-use serde_json::json;
+use comminute_sim::dem_run::{mill_spec, mill_summary};
 
 use crate::Global;
 use crate::commands::dem_files::{
@@ -269,70 +268,6 @@ pub fn run(global: &Global, cmd: &DemCommand) -> Result<String> {
     }
 }
 
-fn summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Value {
-    let s = &r.spectrum;
-    json!({
-        "n_balls": r.n_balls,
-        "ball_sizes": r.ball_sizes.iter().map(|b| json!({"diameter_mm": b.diameter_m * 1e3, "mass_fraction": b.mass_fraction,
-            "count": b.count, "actual_mass_fraction": b.actual_mass_fraction})).collect::<Vec<_>>(),
-        "resumed_at_s": r.resumed_at_s,
-        "steps": r.steps,
-        "dt_s": r.dt_s,
-        "simulated_s": r.simulated_s,
-        "measured_s": r.measured_s,
-        "wall_s": r.wall_s,
-        "particle_steps_per_s": r.particle_steps_per_s,
-        "threads": r.threads,
-        "rolling_model": r.rolling_model,
-        "rpm": r.rpm,
-        "power_torque_w": r.power_torque_w,
-        "power_dissipation_w": r.power_dissipation_w,
-        "power_dissipation_split_w": {"normal": r.dissipation_split_w[0], "tangential": r.dissipation_split_w[1], "rolling": r.dissipation_split_w[2]},
-        "power_relative_difference": r.power_relative_difference,
-        "mechanical_energy_rate_w": r.mechanical_energy_rate_w,
-        "power_wall_work_w": r.power_wall_work_w,
-        "power_torque_no_rolling_reaction_w": r.power_torque_no_rolling_reaction_w,
-        "collision_frequency_per_s": s.overall.frequency_per_s,
-        "median_energy_j": s.overall.median_energy_j,
-        "collision_frequency_ball_ball_per_s": s.ball_ball.frequency_per_s,
-        "median_energy_ball_ball_j": s.ball_ball.median_energy_j,
-        "collision_frequency_ball_wall_per_s": s.ball_wall.frequency_per_s,
-        "median_energy_ball_wall_j": s.ball_wall.median_energy_j,
-        "cutoff_j": s.cutoff_j,
-        "mean_contacts": {"ball_ball": r.mean_contacts[0], "ball_wall": r.mean_contacts[1]},
-        "toe_deg": r.toe_shoulder_deg.map(|t| t.0),
-        "shoulder_deg": r.toe_shoulder_deg.map(|t| t.1),
-        "mill": mill,
-    })
-}
-
-/// Reads an STL drum (`scale` m per unit) for [`MillSpec::drum_mesh`].
-fn read_drum_stl(path: &Path, scale: f64) -> Result<TriMesh> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading the drum STL {}", path.display()))?;
-    TriMesh::from_stl_bytes(&bytes, scale).with_context(|| format!("{}: not a valid STL drum", path.display()))
-}
-
-/// Records an STL drum in a summary's mill table: the path, the scale and the triangle count, in
-/// place of the liner's keys.
-fn record_drum_stl(mill_json: &mut serde_json::Value, path: &Path, scale: f64, mesh: &TriMesh) {
-    if let Some(t) = mill_json.as_object_mut() {
-        for k in [
-            "liner",
-            "lifters",
-            "lifter_count",
-            "lifter_height_mm",
-            "lifter_width_mm",
-            "lifter_top_width_mm",
-            "lifter_face_angle_deg",
-        ] {
-            t.remove(k);
-        }
-        t.insert("drum_stl".into(), json!(path.display().to_string()));
-        t.insert("stl_scale_m_per_unit".into(), json!(scale));
-        t.insert("drum_stl_triangles".into(), json!(mesh.len()));
-    }
-}
-
 /// The threads of a mill: `--threads`, or all cores.
 fn mill_threads(threads: Option<usize>) -> usize {
     threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -343,29 +278,9 @@ fn mill(global: &Global, a: &MillArgs) -> Result<String> {
         bail!("--threads must be at least 1");
     }
     let m = a.mill()?;
-    let mut spec = m.spec();
-    spec.threads = mill_threads(a.threads);
-    spec.allow_large = a.output.allow_large;
-    let mut mill_json = mill_summary_json(&m)?;
-    if let Some(p) = &m.drum_stl {
-        let mesh = read_drum_stl(p, m.stl_scale_m_per_unit)?;
-        record_drum_stl(&mut mill_json, p, m.stl_scale_m_per_unit, &mesh);
-        spec.drum_mesh = Some(mesh);
-    }
+    let (spec, mill_json) = mill_spec(&m, mill_threads(a.threads), a.output.allow_large)?;
     let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
     execute_mill(global, &spec, &a.output, &mill_json, files, &[m.drum_stl.as_deref()])
-}
-
-/// The `[mill]` table of a run as its summary records it: the keys and values of the table
-/// (`ball_mm`, which keeps its default beside a mix, left out).
-fn mill_summary_json(m: &MillToml) -> Result<serde_json::Value> {
-    let mut mill_json = serde_json::to_value(m)?;
-    if m.ball_sizes_mm.is_some()
-        && let Some(t) = mill_json.as_object_mut()
-    {
-        t.remove("ball_mm");
-    }
-    Ok(mill_json)
 }
 
 /// Reads a mill checkpoint written by `--checkpoint`.
@@ -429,7 +344,7 @@ pub fn execute_mill(
     if let Some(p) = &checkpoint {
         write_checkpoint(p, checkpoint::CheckpointKind::Mill, &r.checkpoint)?;
     }
-    let sum = summary(&r, mill_json);
+    let sum = mill_summary(&r, mill_json);
     if let Some(od) = od {
         let out = od.path();
         write_file(&out.join("spectrum.csv"), &r.spectrum.csv(&r.spectrum.default_grid()))?;
@@ -527,16 +442,8 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
     }
     match read_dem_config(&a.config)? {
         DemConfig::Mill(m) => {
-            let mut spec = m.spec();
-            spec.threads = mill_threads(a.threads);
-            spec.allow_large = a.output.allow_large;
-            let mut mill_json = mill_summary_json(&m)?;
-            if let Some(p) = &m.drum_stl {
-                // Resolved against the config file's folder by the parser.
-                let mesh = read_drum_stl(p, m.stl_scale_m_per_unit)?;
-                record_drum_stl(&mut mill_json, p, m.stl_scale_m_per_unit, &mesh);
-                spec.drum_mesh = Some(mesh);
-            }
+            // The STL drum's path was resolved against the config file's folder by the parser.
+            let (spec, mill_json) = mill_spec(&m, mill_threads(a.threads), a.output.allow_large)?;
             let files = CheckpointFiles { resume: a.resume.as_deref(), checkpoint: a.checkpoint.as_deref() };
             execute_mill(
                 global,
@@ -553,7 +460,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
             spec.allow_large = a.output.allow_large;
             if let Some(p) = &m.drum_stl {
                 // Resolved against the config file's folder by the parser.
-                spec.drum_mesh = Some(read_drum_stl(p, m.stl_scale_m_per_unit)?);
+                spec.drum_mesh = Some(comminute_sim::dem_run::read_drum_stl(p, m.stl_scale_m_per_unit)?);
             }
             let ore_spec = comminute_io::ore_config::ore_mill_spec(&a.config, &ore, spec, global.library()?)?;
             let vtk = a.output.vtk_every_s.is_some();
@@ -628,46 +535,7 @@ fn run_config(global: &Global, a: &RunArgs) -> Result<String> {
                 write_checkpoint(p, checkpoint::CheckpointKind::Scene, &r.world)?;
             }
             let s = &r.spectrum;
-            let v3 = |v: &glam::DVec3| [v.x, v.y, v.z];
-            let sum = json!({
-                "scene": true,
-                "n_balls": r.positions_m.len(),
-                "steps": r.steps,
-                "dt_s": r.dt_s,
-                "simulated_s": r.simulated_s,
-                "wall_s": r.wall_s,
-                "particle_steps_per_s": r.particle_steps_per_s,
-                "threads": r.threads,
-                "rolling_model": format!("{:?}", scene.rolling).to_lowercase(),
-                "power_torque_w": null,
-                "power_dissipation_w": (r.dissipated_j.iter().sum::<f64>()) / r.simulated_s,
-                "dissipated_j": {"normal": r.dissipated_j[0], "tangential": r.dissipated_j[1], "rolling": r.dissipated_j[2]},
-                "kinetic_energy_j": {"initial": r.kinetic_energy_j[0], "final": r.kinetic_energy_j[1]},
-                "potential_energy_j": {"initial": r.potential_energy_j[0], "final": r.potential_energy_j[1]},
-                "collision_frequency_per_s": s.overall.frequency_per_s,
-                "median_energy_j": s.overall.median_energy_j,
-                "collision_frequency_ball_ball_per_s": s.ball_ball.frequency_per_s,
-                "median_energy_ball_ball_j": s.ball_ball.median_energy_j,
-                "collision_frequency_ball_wall_per_s": s.ball_wall.frequency_per_s,
-                "median_energy_ball_wall_j": s.ball_wall.median_energy_j,
-                "cutoff_j": s.cutoff_j,
-                "events": r.events.len(),
-                "mesh_triangles": scene.meshes.iter().map(|m| m.mesh.len()).collect::<Vec<_>>(),
-                "particles": r.positions_m.iter().zip(&r.velocities_m_s).zip(&r.omega_rad_s).map(|((p, v), w)| json!({
-                    "position_m": v3(p), "velocity_m_s": v3(v), "omega_rad_s": v3(w)})).collect::<Vec<_>>(),
-                "breakage": r.breakage.as_ref().map(|b| json!({
-                    "events": b.records.len(),
-                    "impacts": b.counts.impacts,
-                    "progeny": b.counts.progeny,
-                    "particles_final": b.product_end.particles,
-                    "fines_mass_kg": b.product_end.fines_mass_kg,
-                    "breakable_mass_kg": b.product_end.particle_mass_kg + b.product_end.fines_mass_kg,
-                    "specific_energies_j_kg": b.records.iter().map(|x| x.specific_energy_j_kg).collect::<Vec<_>>(),
-                    "sieves_mm": scene.breakage.as_ref().map(|s| s.sieves_m.iter().map(|x| x * 1e3).collect::<Vec<_>>()),
-                    "passing_start": b.product_start.passing,
-                    "passing_end": b.product_end.passing,
-                })),
-            });
+            let sum = comminute_sim::dem_run::scene_summary(&r, &scene);
             if let Some(od) = od {
                 let out = od.path();
                 write_file(&out.join("spectrum.csv"), &s.csv(&s.default_grid()))?;
