@@ -11,6 +11,10 @@
 //! | Klimpel-Austin B (M-7) | `size_ratio,cumulative_pct` |
 //! | King alpha regression (M-3) | `alpha,ecs_kwh_t,size_mm[,wi_kwh_t]` |
 //! | size distribution | `size_mm` with `passing_pct` or `retained_pct` |
+//!
+//! Each `read_*` reads a file; its `parse_*` twin reads the same CSV text from memory (data
+//! that is not a file, such as a table handed over by the Python package), with the same checks
+//! and messages, naming the label it is given where a reader names the file.
 
 use std::path::Path;
 
@@ -30,7 +34,13 @@ pub struct DropWeightData {
 
 /// Reads `ecs_kwh_t,t10_pct[,size_mm]`.
 pub fn read_drop_weight(path: &Path) -> Result<DropWeightData, IoError> {
-    let t = Table::read(path)?;
+    parse_drop_weight(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_drop_weight`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_drop_weight(path: &Path, text: &str) -> Result<DropWeightData, IoError> {
+    let t = Table::parse(path, text)?;
     let ecs_kwh_t = t.numbers_in("ecs_kwh_t", 0.0, f64::MAX, "specific energy must not be negative")?;
     let t10_pct = t.numbers_in("t10_pct", 0.0, 100.0, "t10 is a percentage between 0 and 100")?;
     let size_mm = if t.has("size_mm") { Some(t.positive("size_mm")?) } else { None };
@@ -51,7 +61,13 @@ pub struct TnTest {
 
 /// Reads `test,n,tn_pct`; tests are returned in the order they first appear.
 pub fn read_tn_tests(path: &Path) -> Result<Vec<TnTest>, IoError> {
-    let t = Table::read(path)?;
+    parse_tn_tests(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_tn_tests`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_tn_tests(path: &Path, text: &str) -> Result<Vec<TnTest>, IoError> {
+    let t = Table::parse(path, text)?;
     let ids = t.strings("test")?;
     let n = t.numbers("n")?;
     for (r, &v) in n.iter().enumerate() {
@@ -88,7 +104,13 @@ fn all_zero_tn(t: &Table, tn: &[f64]) -> Result<(), IoError> {
 
 /// Reads `e_over_e50,t10_pct` (Tavares t10 data).
 pub fn read_tavares(path: &Path) -> Result<(Vec<f64>, Vec<f64>), IoError> {
-    let t = Table::read(path)?;
+    parse_tavares(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_tavares`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_tavares(path: &Path, text: &str) -> Result<(Vec<f64>, Vec<f64>), IoError> {
+    let t = Table::parse(path, text)?;
     let x = t.numbers_in("e_over_e50", 0.0, f64::MAX, "E/E50 must not be negative")?;
     let y = t.numbers_in("t10_pct", 0.0, 100.0, "t10 is a percentage between 0 and 100")?;
     t.require_rows(3, "a Tavares t10 fit")?;
@@ -108,7 +130,13 @@ pub struct TFamilyData {
 
 /// Reads `t10_pct,n,tn_pct`.
 pub fn read_t_family(path: &Path) -> Result<TFamilyData, IoError> {
-    let t = Table::read(path)?;
+    parse_t_family(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_t_family`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_t_family(path: &Path, text: &str) -> Result<TFamilyData, IoError> {
+    let t = Table::parse(path, text)?;
     let t10_pct = t.numbers_in("t10_pct", 0.0, 100.0, "t10 is a percentage between 0 and 100")?;
     let n = t.numbers("n")?;
     for (r, &v) in n.iter().enumerate() {
@@ -132,7 +160,13 @@ pub enum EnergyUnit {
 
 /// Reads single-particle fracture energies from `energy_j` or `energy_j_kg` (not both).
 pub fn read_fracture_energies(path: &Path) -> Result<(Vec<f64>, EnergyUnit), IoError> {
-    let t = Table::read(path)?;
+    parse_fracture_energies(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_fracture_energies`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_fracture_energies(path: &Path, text: &str) -> Result<(Vec<f64>, EnergyUnit), IoError> {
+    let t = Table::parse(path, text)?;
     let (column, unit) = match (t.has("energy_j"), t.has("energy_j_kg")) {
         (true, false) => ("energy_j", EnergyUnit::JoulePerParticle),
         (false, true) => ("energy_j_kg", EnergyUnit::JoulePerKg),
@@ -157,7 +191,13 @@ pub fn read_fracture_energies(path: &Path) -> Result<(Vec<f64>, EnergyUnit), IoE
 
 /// Reads `size_ratio,cumulative_pct` (Klimpel-Austin cumulative breakage data).
 pub fn read_cumulative_breakage(path: &Path) -> Result<(Vec<f64>, Vec<f64>), IoError> {
-    let t = Table::read(path)?;
+    parse_cumulative_breakage(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_cumulative_breakage`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_cumulative_breakage(path: &Path, text: &str) -> Result<(Vec<f64>, Vec<f64>), IoError> {
+    let t = Table::parse(path, text)?;
     let r = t.numbers_in("size_ratio", f64::MIN_POSITIVE, 1.0, "x_i / x_(j+1) lies in (0, 1]")?;
     let b = t.numbers_in("cumulative_pct", 0.0, 100.0, "cumulative % finer lies between 0 and 100")?;
     t.require_rows(4, "a Klimpel-Austin fit")?;
@@ -179,7 +219,13 @@ pub struct AlphaTable {
 
 /// Reads `alpha,ecs_kwh_t,size_mm[,wi_kwh_t]`.
 pub fn read_alpha_table(path: &Path) -> Result<AlphaTable, IoError> {
-    let t = Table::read(path)?;
+    parse_alpha_table(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_alpha_table`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_alpha_table(path: &Path, text: &str) -> Result<AlphaTable, IoError> {
+    let t = Table::parse(path, text)?;
     Ok(AlphaTable {
         alpha: t.positive("alpha")?,
         ecs_kwh_t: t.positive("ecs_kwh_t")?,
@@ -201,7 +247,13 @@ pub struct PsdData {
 /// Reads `size_mm` with `passing_pct` (or `retained_pct`: % retained on each sieve, the
 /// finest row's complement being the pan).
 pub fn read_psd(path: &Path) -> Result<PsdData, IoError> {
-    let t = Table::read(path)?;
+    parse_psd(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_psd`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_psd(path: &Path, text: &str) -> Result<PsdData, IoError> {
+    let t = Table::parse(path, text)?;
     let size = t.positive("size_mm")?;
     let mut rows: Vec<(f64, f64, usize)> = if t.has("passing_pct") {
         let p = t.numbers_in("passing_pct", 0.0, 100.0, "% passing lies between 0 and 100")?;
@@ -282,6 +334,18 @@ mod tests {
     }
 
     #[test]
+    fn parse_reads_text_as_read_reads_the_file() {
+        let d = tempfile::tempdir().unwrap();
+        let text = "ecs_kwh_t,t10_pct,size_mm\n0.1,5,10\n0.2,9,10\n0.4,15,20\n";
+        let p = write(&d, "a.csv", text);
+        assert_eq!(parse_drop_weight(Path::new("DataFrame"), text).unwrap(), read_drop_weight(&p).unwrap());
+        let e = parse_drop_weight(Path::new("DataFrame"), "ecs_kwh_t,t10_pct\n0.1,5\n0.2,105\n0.3,20\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("DataFrame, line 3, field 't10_pct'"), "{e}");
+    }
+
+    #[test]
     fn tn_tests_grouped_in_order() {
         let d = tempfile::tempdir().unwrap();
         let p = write(&d, "k.csv", "test,n,tn_pct\nB,2,50\nA,2,40\nB,4,30\nA,10,10\n");
@@ -330,7 +394,13 @@ pub struct BatchTestData {
 /// Reads `time_min,size_mm,passing_pct` (long format; every time must list the same sieves;
 /// time 0 is the feed).
 pub fn read_batch_tests(path: &Path) -> Result<BatchTestData, IoError> {
-    let t = Table::read(path)?;
+    parse_batch_tests(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_batch_tests`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_batch_tests(path: &Path, text: &str) -> Result<BatchTestData, IoError> {
+    let t = Table::parse(path, text)?;
     let time = t.numbers_in("time_min", 0.0, f64::MAX, "grinding time must not be negative")?;
     let size = t.positive("size_mm")?;
     let pass = t.numbers_in("passing_pct", 0.0, 100.0, "% passing lies between 0 and 100")?;
@@ -389,7 +459,13 @@ pub struct DisappearanceData {
 /// Reads `time_min,remaining_pct[,size_mm]` (remaining % of the feed class; one test per
 /// `size_mm`, in order of appearance).
 pub fn read_disappearance(path: &Path) -> Result<DisappearanceData, IoError> {
-    let t = Table::read(path)?;
+    parse_disappearance(path, &crate::toml_util::read_text(path)?)
+}
+
+/// Parses CSV text in the form [`read_disappearance`] reads (`path` names it in messages: a file,
+/// or a label such as `DataFrame` for data that never was one).
+pub fn parse_disappearance(path: &Path, text: &str) -> Result<DisappearanceData, IoError> {
+    let t = Table::parse(path, text)?;
     let time = t.numbers_in("time_min", 0.0, f64::MAX, "grinding time must not be negative")?;
     let rem = t.numbers_in("remaining_pct", 0.0, 100.0, "the remaining % of the feed class lies between 0 and 100")?;
     let label: Vec<String> = if t.has("size_mm") {
