@@ -47,6 +47,8 @@ def test_an_exception_in_the_callback_stops_the_run():
 
 def test_ctrl_c_raises_keyboard_interrupt_and_stops_the_run():
     seen = []
+    # Python's own SIGINT handler, also where the test runs with SIGINT ignored (a background job).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     t0 = time.monotonic()
@@ -55,6 +57,7 @@ def test_ctrl_c_raises_keyboard_interrupt_and_stops_the_run():
             _native._progress_probe(1000, seen.append, 0.01)
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert time.monotonic() - t0 < 5 and 0 < len(seen) < 1000
 
 
