@@ -1,7 +1,9 @@
 """comminute: comminution (crushing and grinding) simulation from Python.
 
 The Python face of the comminute libraries (written in Rust): materials, breakage
-distributions, fits to laboratory data and population balances, with the inputs, schemas,
+distributions, fits to laboratory data, population balances, the DEM of grinding media
+(mills, scenes, checkpoints) and the main job (``simulate``: DEM -> collision spectra -> the
+mechanistic ball mill model; ``sweep``), with the inputs, schemas,
 checks and numbers of the ``comminute`` command line. Inputs are in the field's units, with the
 units in the names (``size_mm``, ``energy_j_kg``, ``t10_pct``); results are dataclasses of
 numbers and NumPy ``float64`` arrays, picklable, with ``to_dict()``. A bad input raises
@@ -13,6 +15,8 @@ numbers and NumPy ``float64`` arrays, picklable, with ``to_dict()``. A bad input
 """
 
 from . import _native
+from .dem import DemRun, MillRun, dem_mill, dem_scene
+from .simulate import DemSpectra, Simulation, Spectrum, Sweep, default_config, simulate, sweep
 from .breakage import BreakageMatrixResult, TnResult, breakage_matrix, tn
 from .fit import (
     AlphaFit,
@@ -56,6 +60,8 @@ __version__: str = _native.__version__
 
 __all__ = [
     "__version__",
+    "DemRun", "DemSpectra", "MillRun", "Simulation", "Spectrum", "Sweep", "default_config", "dem_mill", "dem_scene",
+    "simulate", "sweep",
     "AlphaFit", "AustinFit", "BatchResult", "BetaFamilyFit", "BetaNFit", "BreakageMatrixResult", "CircuitResult",
     "ContinuousResult", "DynamicResult", "Estimate", "FractureFit", "JkFit", "JkParams", "KingFit", "KingTestFit",
     "Material", "MaterialLibrary", "RateFit", "RatesFit", "SelectionFit", "Stream", "TFamilyParams", "TavaresFit",

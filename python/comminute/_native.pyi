@@ -65,3 +65,38 @@ def pbm_circuit(config: Union[str, Mapping[str, Any]], library: _LibrarySpec = N
 def _progress_probe(
     steps: int, progress: Optional[Callable[[float], Any]] = None, pause_s: float = 0.0
 ) -> int: ...
+def default_simulate_config() -> str: ...
+def simulate(
+    config: Union[None, str, Mapping[str, Any]] = None,
+    *,
+    threads: int = 0,
+    allow_large: bool = False,
+    progress: Optional[Callable[[float], Any]] = None,
+    library: _LibrarySpec = None,
+) -> dict[str, Any]: ...
+def sweep(
+    config: Union[str, Mapping[str, Any]],
+    *,
+    cache: Optional[str] = None,
+    allow_large: bool = False,
+    progress: Optional[Callable[[float], Any]] = None,
+    library: _LibrarySpec = None,
+) -> dict[str, Any]: ...
+def dem_mill(
+    config: Union[None, str, Mapping[str, Any]] = None,
+    *,
+    threads: int = 0,
+    allow_large: bool = False,
+    progress: Optional[Callable[[float], Any]] = None,
+    resume: Optional[str] = None,
+    **keys: Any,
+) -> dict[str, Any]: ...
+def dem_scene(
+    config: Union[str, Mapping[str, Any]],
+    *,
+    threads: Optional[int] = None,
+    progress: Optional[Callable[[float], Any]] = None,
+    resume: Optional[str] = None,
+    library: _LibrarySpec = None,
+) -> dict[str, Any]: ...
+def drum_stl_triangles(path: str, scale_m_per_unit: float = 1.0) -> int: ...

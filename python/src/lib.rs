@@ -21,6 +21,7 @@ mod fit;
 mod materials;
 mod pbm;
 pub mod progress;
+mod sim;
 
 /// The module: every binding, and `__version__` (the crate's version).
 #[pymodule]
@@ -31,5 +32,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     fit::register(m)?;
     pbm::register(m)?;
     progress::register(m)?;
+    sim::register(m)?;
     Ok(())
 }
