@@ -2,7 +2,7 @@
 //! package): the DEM of a mill and its record ([`record`]), the summaries of DEM runs of mills
 //! and scenes ([`dem_run`]), the collision environment of the
 //! mechanistic model ([`environment`]), the model's batch grinding, rates and derived
-//! quantities ([`mechanistic`]), the whole simulation and its summary ([`simulate`]), sweeps
+//! quantities ([`mechanistic`]), the whole simulation and its summary ([`mod@simulate`]), sweeps
 //! over mill conditions and materials with their DEM cache ([`sweep`]), and the
 //! population-balance prediction of a DEM grind of ore ([`ore_mill`]).
 //!
