@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use comminute_breakage::BreakageError;
 use comminute_core::CoreError;
 use comminute_dem::DemError;
 use comminute_io::IoError;
@@ -19,6 +20,9 @@ pub enum SimError {
     /// A value out of range (a material not found, a bad sieve).
     #[error(transparent)]
     Core(#[from] CoreError),
+    /// A breakage model or a fit to laboratory data.
+    #[error(transparent)]
+    Breakage(#[from] BreakageError),
     /// The DEM of a mill.
     #[error("DEM of the mill: {0}")]
     Dem(DemError),
@@ -87,7 +91,7 @@ impl SimError {
     /// a bad-value error (Python's `ValueError`).
     pub fn is_input(&self) -> bool {
         match self {
-            SimError::Io(_) | SimError::Core(_) | SimError::Input(_) | SimError::Pbm(_) => true,
+            SimError::Io(_) | SimError::Core(_) | SimError::Breakage(_) | SimError::Input(_) | SimError::Pbm(_) => true,
             SimError::Dem(e) => matches!(e, DemError::Invalid(_) | DemError::Checkpoint(_) | DemError::Mesh(_)),
             SimError::Mechanistic(_) | SimError::File { .. } => false,
             SimError::Context { inner, .. } => inner.is_input(),

@@ -4,7 +4,10 @@
 //! mechanistic model ([`environment`]), the model's batch grinding, rates and derived
 //! quantities ([`mechanistic`]), the whole simulation and its summary ([`simulate`]), sweeps
 //! over mill conditions and materials with their DEM cache ([`sweep`]), and the
-//! population-balance prediction of a DEM grind of ore ([`ore_mill`]).
+//! population-balance prediction of a DEM grind of ore ([`ore_mill`]). The results and JSON
+//! objects of the smaller jobs are here too, written once for both front ends: the fits to
+//! laboratory data ([`fits`]), the population-balance runs ([`pbm`]) and a material's JSON
+//! ([`materials`]).
 //!
 //! Nothing here draws a progress bar or prints: long runs take a
 //! [`comminute_dem::progress::Progress`] (a closure of the fraction done, or a
@@ -28,8 +31,11 @@
 pub mod dem_run;
 pub mod environment;
 pub mod error;
+pub mod fits;
+pub mod materials;
 pub mod mechanistic;
 pub mod ore_mill;
+pub mod pbm;
 pub mod record;
 pub mod simulate;
 pub mod sweep;
