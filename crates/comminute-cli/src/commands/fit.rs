@@ -4,15 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, Subcommand, ValueEnum};
-use comminute_breakage::fit::beta::fit_beta_family;
 use comminute_breakage::fit::common::ParamEstimate;
-use comminute_breakage::fit::fracture::fit_fracture_energies;
-use comminute_breakage::fit::jk::{JkFit, fit_jk, fit_jk_by_size};
-use comminute_breakage::fit::king::{AlphaForm, AlphaTerm, KingTest, fit_alpha_model, fit_king};
-use comminute_breakage::fit::klimpel_austin::fit_klimpel_austin;
-use comminute_breakage::fit::tavares::fit_tavares;
+use comminute_breakage::fit::king::AlphaForm;
 use comminute_io::labdata::{self, EnergyUnit};
-use serde_json::{Value, json};
+use comminute_sim::fits;
 
 use crate::Global;
 use crate::common::{header, json, num, se, table};
@@ -130,40 +125,17 @@ pub fn run(global: &Global, cmd: &FitCommand) -> Result<String> {
     }
 }
 
-fn jk_json(f: &JkFit) -> Value {
-    json!({
-        "A_pct": f.a_pct.value, "A_std_error_pct": f.a_pct.std_error,
-        "b_t_per_kwh": f.b_t_per_kwh.value, "b_std_error_t_per_kwh": f.b_t_per_kwh.std_error,
-        "Axb": f.axb, "Axb_std_error": f.axb_std_error,
-        "r2": f.r2, "rmse_pct": f.rmse_pct, "n": f.n, "A_at_bound": f.at_bound,
-    })
-}
-
 fn row(name: &str, p: &ParamEstimate, unit: &str) -> Vec<String> {
     vec![name.to_string(), num(p.value), se(p.std_error), unit.to_string()]
 }
 
 fn jk(global: &Global, a: &DataArgs) -> Result<String> {
     let d = labdata::read_drop_weight(&a.data)?;
-    let pooled = fit_jk(&d.ecs_kwh_t, &d.t10_pct)?;
-    let per_size = match &d.size_mm {
-        Some(s) => Some(fit_jk_by_size(s, &d.ecs_kwh_t, &d.t10_pct)?),
-        None => None,
-    };
+    let r = fits::jk(&d)?;
     if global.json {
-        let mut v = jk_json(&pooled);
-        if let Some(ps) = &per_size {
-            v["per_size"] = ps
-                .iter()
-                .map(|(s, f)| {
-                    let mut o = jk_json(f);
-                    o["size_mm"] = json!(s);
-                    o
-                })
-                .collect();
-        }
-        return json(&v);
+        return json(&r.json());
     }
+    let fits::JkResult { pooled, per_size } = r;
     let mut out = format!("JK drop-weight model t10 = A (1 - exp(-b Ecs)) (M-1), {} tests pooled\n", pooled.n);
     out.push_str(&table(
         &header(&["parameter", "value", "std_error", "unit"]),
@@ -191,26 +163,11 @@ fn jk(global: &Global, a: &DataArgs) -> Result<String> {
 }
 
 fn king(global: &Global, a: &DataArgs) -> Result<String> {
-    let tests: Vec<KingTest> =
-        labdata::read_tn_tests(&a.data)?.into_iter().map(|t| KingTest { id: t.id, n: t.n, tn_pct: t.tn_pct }).collect();
-    let f = fit_king(&tests)?;
+    let r = fits::king(&labdata::read_tn_tests(&a.data)?)?;
     if global.json {
-        let per: Vec<Value> = f
-            .per_test
-            .iter()
-            .map(|t| {
-                json!({"test": t.id, "alpha": t.alpha.value, "alpha_std_error": t.alpha.std_error,
-                            "t10": t.t10.value, "t10_std_error": t.t10.std_error, "r2": t.r2, "rmse_pct": t.rmse_pct})
-            })
-            .collect();
-        return json(&json!({
-            "alpha": f.alpha.value, "alpha_std_error": f.alpha.std_error,
-            "t10": f.t10.iter().map(|p| p.value).collect::<Vec<_>>(),
-            "t10_std_error": f.t10.iter().map(|p| p.std_error).collect::<Vec<_>>(),
-            "tests": f.ids, "r2": f.r2, "rmse_pct": f.rmse_pct, "n_points": f.n_points,
-            "per_test": per,
-        }));
+        return json(&r.json());
     }
+    let f = &r.0;
     let mut out = format!(
         "King t-family t_n = 1 - (1 - t10)^((9/(n-1))^alpha) (M-3), {} tests, {} points\ncommon alpha = {} (std error {}), R^2 = {}, RMSE = {} %\n\n",
         f.ids.len(),
@@ -240,39 +197,23 @@ fn king(global: &Global, a: &DataArgs) -> Result<String> {
     Ok(out)
 }
 
-fn parse_term(s: &str) -> Result<AlphaTerm> {
-    Ok(match s.trim() {
-        "ecs" => AlphaTerm::Ecs,
-        "size" => AlphaTerm::Size,
-        "wi" => AlphaTerm::Wi,
-        "ln_ecs" => AlphaTerm::LnEcs,
-        "ln_size" => AlphaTerm::LnSize,
-        "ln_wi" => AlphaTerm::LnWi,
-        other => anyhow::bail!("--terms: unknown term '{other}' (use ecs, size, wi, ln_ecs, ln_size, ln_wi)"),
-    })
-}
-
 fn alpha(global: &Global, a: &AlphaArgs) -> Result<String> {
     let t = labdata::read_alpha_table(&a.data)?;
-    let wi = t.wi_kwh_t.clone().unwrap_or_default();
     let form = match a.form {
         AlphaFormChoice::Power => AlphaForm::PowerLaw,
-        AlphaFormChoice::Linear => {
-            AlphaForm::Linear { terms: a.terms.iter().map(|s| parse_term(s)).collect::<Result<_>>()? }
-        }
+        AlphaFormChoice::Linear => AlphaForm::Linear {
+            terms: a
+                .terms
+                .iter()
+                .map(|s| fits::alpha_term(s).map_err(|e| anyhow::anyhow!("--terms: {e}")))
+                .collect::<Result<_>>()?,
+        },
     };
-    let m = fit_alpha_model(&t.alpha, &t.ecs_kwh_t, &t.size_mm, &wi, &form)?;
+    let r = fits::alpha(&t, &form)?;
     if global.json {
-        let coef: serde_json::Map<String, Value> =
-            m.coefficients.iter().map(|c| (c.name.clone(), json!(c.value))).collect();
-        let errs: serde_json::Map<String, Value> =
-            m.coefficients.iter().map(|c| (c.name.clone(), json!(c.std_error))).collect();
-        return json(&json!({
-            "form": match a.form { AlphaFormChoice::Power => "power", AlphaFormChoice::Linear => "linear" },
-            "coefficients": coef, "std_errors": errs, "dropped": m.dropped,
-            "r2": m.r2, "r2_ln": m.r2_ln, "rmse": m.rmse, "n": m.n,
-        }));
+        return json(&r.json());
     }
+    let m = &r.model;
     let mut out = format!(
         "King alpha regression (M-3), {} form, {} tests\n",
         if a.form == AlphaFormChoice::Power { "power-law" } else { "linear" },
@@ -290,14 +231,11 @@ fn alpha(global: &Global, a: &AlphaArgs) -> Result<String> {
 
 fn tavares(global: &Global, a: &DataArgs) -> Result<String> {
     let (x, y) = labdata::read_tavares(&a.data)?;
-    let f = fit_tavares(&x, &y)?;
+    let r = fits::tavares(&x, &y)?;
     if global.json {
-        return json(&json!({
-            "A_pct": f.a_pct.value, "A_std_error_pct": f.a_pct.std_error,
-            "b_prime": f.b_prime.value, "b_prime_std_error": f.b_prime.std_error,
-            "A_b_prime": f.a_b_prime, "r2": f.r2, "rmse_pct": f.rmse_pct, "n": f.n, "A_at_bound": f.at_bound,
-        }));
+        return json(&r.json());
     }
+    let f = &r.0;
     let mut out = format!("Tavares t10 = A (1 - exp(-b' E/E50)) (M-2), {} points\n", f.n);
     out.push_str(&table(
         &header(&["parameter", "value", "std_error", "unit"]),
@@ -309,18 +247,11 @@ fn tavares(global: &Global, a: &DataArgs) -> Result<String> {
 
 fn beta(global: &Global, a: &DataArgs) -> Result<String> {
     let d = labdata::read_t_family(&a.data)?;
-    let f = fit_beta_family(&d.t10_pct, &d.n, &d.tn_pct)?;
+    let r = fits::beta(&d)?;
     if global.json {
-        let per: Vec<Value> = f
-            .per_n
-            .iter()
-            .map(|p| {
-                json!({"n": p.n, "a": p.a.value, "a_std_error": p.a.std_error, "b": p.b.value,
-                            "b_std_error": p.b.std_error, "r2": p.r2, "rmse_pct": p.rmse_pct, "points": p.points})
-            })
-            .collect();
-        return json(&json!({ "t_family": per, "skipped_n10_rows": f.skipped_n10_rows }));
+        return json(&r.json());
     }
+    let f = &r.0;
     let mut out = String::from("incomplete-beta t-family t_n = 100 I(t10/100; a_n, b_n) (M-4)\n");
     let rows: Vec<Vec<String>> = f
         .per_n
@@ -343,23 +274,11 @@ fn beta(global: &Global, a: &DataArgs) -> Result<String> {
 
 fn fracture(global: &Global, a: &FractureArgs) -> Result<String> {
     let (e, unit) = labdata::read_fracture_energies(&a.data)?;
-    let f = fit_fracture_energies(&e, a.e_max)?;
-    let suffix = match unit {
-        EnergyUnit::JoulePerParticle => "j",
-        EnergyUnit::JoulePerKg => "j_kg",
-    };
+    let r = fits::fracture(&e, unit, a.e_max)?;
     if global.json {
-        let mut o = serde_json::Map::new();
-        o.insert(format!("E50_{suffix}"), json!(f.e50));
-        o.insert("sigma".into(), json!(f.sigma));
-        if a.e_max {
-            o.insert(format!("E_max_{suffix}"), json!(f.e_max));
-        }
-        o.insert("n".into(), json!(f.n));
-        o.insert("log_likelihood".into(), json!(f.log_likelihood));
-        o.insert("ks_statistic".into(), json!(f.ks_statistic));
-        return json(&Value::Object(o));
+        return json(&r.json());
     }
+    let f = &r.fit;
     let u = if unit == EnergyUnit::JoulePerKg { "J/kg" } else { "J" };
     let mut out = format!(
         "fracture energies (M-9), maximum likelihood over {} particles\nE50 = {} {u}\nsigma = {}\n",
@@ -383,15 +302,11 @@ fn fracture(global: &Global, a: &FractureArgs) -> Result<String> {
 
 fn austin(global: &Global, a: &DataArgs) -> Result<String> {
     let (r, b) = labdata::read_cumulative_breakage(&a.data)?;
-    let f = fit_klimpel_austin(&r, &b)?;
+    let fit = fits::austin(&r, &b)?;
     if global.json {
-        return json(&json!({
-            "phi": f.phi.value, "phi_std_error": f.phi.std_error,
-            "gamma": f.gamma.value, "gamma_std_error": f.gamma.std_error,
-            "beta": f.beta.value, "beta_std_error": f.beta.std_error,
-            "r2": f.r2, "rmse": f.rmse, "n": f.n, "phi_at_bound": f.phi_at_bound,
-        }));
+        return json(&fit.json());
     }
+    let f = &fit.0;
     let mut out = format!("Klimpel-Austin B = phi r^gamma + (1 - phi) r^beta (M-7), {} points\n", f.n);
     out.push_str(&table(
         &header(&["parameter", "value", "std_error", "unit"]),
@@ -401,68 +316,21 @@ fn austin(global: &Global, a: &DataArgs) -> Result<String> {
     Ok(out)
 }
 
-fn pe_json(p: &ParamEstimate, scale: f64) -> Value {
-    json!({"value": p.value * scale, "std_error": p.std_error.map(|s| s * scale)})
-}
-
 fn selection(global: &Global, a: &SelectionArgs) -> Result<String> {
-    use comminute_core::{SieveSeries, SizeDistribution};
-    use comminute_pbm::backcalc::{AustinFitOptions, BatchData, BreakageSpec, FixedParams, fit_austin_batch};
     let d = labdata::read_batch_tests(&a.data)?;
-    let sieves = SieveSeries::explicit(d.size_mm.iter().map(|x| x * 1e-3).collect())?;
-    let mut dists = Vec::new();
-    for (t, p) in d.times_min.iter().zip(&d.passing_pct) {
-        let psd = SizeDistribution::from_passing(sieves.clone(), p.iter().map(|v| v / 100.0).collect())
-            .map_err(|e| anyhow::anyhow!("{}: distribution at {t} min: {e}", a.data.display()))?;
-        dists.push(psd.retained().to_vec());
-    }
-    let mut fixed = FixedParams { delta: if a.fit_delta { None } else { Some(0.0) }, ..FixedParams::default() };
+    let data = fits::SelectionData::new(&d, &a.data.display().to_string())?;
+    let mut fixed = fits::selection_fixed(a.fit_delta);
     for item in &a.fix {
         let (k, v) = item.split_once('=').ok_or_else(|| anyhow::anyhow!("--fix: '{item}' is not NAME=VALUE"))?;
         let v: f64 = v.trim().parse().map_err(|_| anyhow::anyhow!("--fix: '{v}' is not a number"))?;
-        match k.trim() {
-            "S1_per_min" => fixed.s1_per_s = Some(v / 60.0),
-            "a" => fixed.a = Some(v),
-            "mu_mm" => fixed.mu_m = Some(v * 1e-3),
-            "Lambda" => fixed.lambda = Some(v),
-            "phi" => fixed.phi = Some(v),
-            "gamma" => fixed.gamma = Some(v),
-            "beta" => fixed.beta = Some(v),
-            "delta" => fixed.delta = Some(v),
-            other => anyhow::bail!(
-                "--fix: unknown parameter '{other}' (S1_per_min, a, mu_mm, Lambda, phi, gamma, beta, delta)"
-            ),
-        }
+        fits::fix_selection_parameter(&mut fixed, k, v).map_err(|e| anyhow::anyhow!("--fix: {e}"))?;
     }
-    let times_s: Vec<f64> = d.times_min[1..].iter().map(|t| t * 60.0).collect();
-    let data = BatchData::new(sieves, dists[0].clone(), times_s, dists[1..].to_vec())?;
-    let opts = AustinFitOptions { fixed, ..AustinFitOptions::default() };
-    let f = fit_austin_batch(&data, &BreakageSpec::KlimpelAustin { fit_delta: a.fit_delta }, &opts)?;
-    let params: Vec<(&str, Option<&ParamEstimate>, f64)> = vec![
-        ("S1_per_min", Some(&f.s1_per_s), 60.0),
-        ("a", Some(&f.a), 1.0),
-        ("mu_mm", Some(&f.mu_m), 1e3),
-        ("Lambda", Some(&f.lambda), 1.0),
-        ("phi", f.phi.as_ref(), 1.0),
-        ("gamma", f.gamma.as_ref(), 1.0),
-        ("beta", f.beta.as_ref(), 1.0),
-        ("delta", f.delta.as_ref(), 1.0),
-    ];
+    let r = fits::selection(data, fixed, a.fit_delta)?;
     if global.json {
-        let mut o = serde_json::Map::new();
-        for (name, p, scale) in &params {
-            if let Some(p) = p {
-                o.insert(name.to_string(), pe_json(p, *scale));
-            }
-        }
-        return json(&json!({
-            "parameters": o,
-            "free_parameters": f.free_parameters,
-            "correlation": f.correlation,
-            "r2": f.r2, "rmse": f.rmse, "n_residuals": f.n_residuals,
-            "starts": f.starts, "converged_starts": f.converged_starts, "starts_at_best": f.starts_at_best,
-        }));
+        return json(&r.json());
     }
+    let f = &r.0;
+    let params: Vec<(&str, Option<&ParamEstimate>, f64)> = r.parameters();
     let mut out = format!(
         "Austin selection (M-18) and breakage (M-7) fitted to {} distributions ({} residuals in cumulative passing)\n",
         d.times_min.len() - 1,
@@ -498,20 +366,12 @@ fn selection(global: &Global, a: &SelectionArgs) -> Result<String> {
 }
 
 fn rate(global: &Global, a: &DataArgs) -> Result<String> {
-    use comminute_pbm::backcalc::first_order_rate;
     let d = labdata::read_disappearance(&a.data)?;
-    let mut fits = Vec::new();
-    for (label, t, w) in &d.tests {
-        let f = first_order_rate(t, w).map_err(|e| anyhow::anyhow!("{}: test {label}: {e}", a.data.display()))?;
-        fits.push((label.clone(), f));
-    }
+    let r = fits::rate(&d, &a.data.display().to_string())?;
     if global.json {
-        let v: Vec<Value> = fits
-            .iter()
-            .map(|(l, f)| json!({"test": l, "rate_per_min": f.rate_per_s * 60.0, "std_error_per_min": f.std_error.map(|s| s * 60.0), "r2": f.r2, "points_used": f.points_used}))
-            .collect();
-        return json(&json!({ "rates": v }));
+        return json(&r.json());
     }
+    let fits = &r.fits;
     let mut out = String::from(
         "first-order disappearance rates (M-19): ln(w/w0) = -k t through the origin, t <= 30 min, w/w0 > 10 %\n",
     );

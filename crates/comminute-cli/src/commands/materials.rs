@@ -55,36 +55,8 @@ pub fn run(global: &Global, cmd: &MaterialsCommand) -> Result<String> {
     }
 }
 
-/// The material as JSON in the field's units.
-pub fn material_json(m: &Material) -> serde_json::Value {
-    json!({
-        "name": m.name,
-        "source": m.source,
-        "E_inf_j_kg": m.e_inf_j_kg,
-        "d0_mm": m.d0_m * 1e3,
-        "phi": m.phi,
-        "sigma_inf": m.sigma_inf,
-        "d0_sigma_mm": m.d0_sigma_m * 1e3,
-        "theta": m.theta,
-        "E_max_j_kg": m.e_max_j_kg,
-        "t_family": { "n": m.t_family.n, "a": m.t_family.a, "b": m.t_family.b },
-        "gamma": m.gamma_damage,
-        "density_g_cm3": m.density_kg_m3 / 1000.0,
-        "beta_shape": m.beta_shape,
-        "A_pct": m.t10_a_pct,
-        "b_prime": m.t10_b_prime,
-        "ta_pct": m.ta_pct,
-        "jk_ta": m.jk_ta,
-        "kappa": m.kappa,
-        "kappa_source": m.kappa_source,
-        "dA_mm": m.abrasion_d_a_m * 1e3,
-        "k": m.abrasion_k,
-        "jk": m.jk_a_b.map(|(a, b)| json!({"A_pct": a, "b_t_per_kwh": b})),
-        "king_alpha": m.king_alpha,
-        "bond_wi_kwh_t": m.bond_wi_kwh_t,
-        "notes": m.notes,
-    })
-}
+/// The material as JSON in the field's units (`materials show --json`).
+pub use comminute_sim::materials::material_json;
 
 /// The material as text.
 pub fn show_text(m: &Material) -> String {

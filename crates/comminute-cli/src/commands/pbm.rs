@@ -4,13 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::{Args, Subcommand, ValueEnum};
-use comminute_core::SizeDistribution;
 use comminute_io::pbm_config::{read_batch_config, read_continuous_config};
-use comminute_pbm::batch::BatchGrinding;
-use comminute_pbm::circuit::{ClosedCircuit, Mill};
-use comminute_pbm::dynamic::{DynamicMill, FeedStep};
-use comminute_pbm::mills::ContinuousMill;
-use serde_json::json;
+use comminute_sim::pbm::{self as runs, fractions, p80_mm, t_per_h};
 
 use crate::Global;
 use crate::common::{json, num, table, write_file};
@@ -102,12 +97,6 @@ pub fn psd_csv(sieves: &comminute_core::SieveSeries, columns: &[(String, Vec<f64
     out
 }
 
-fn p80_mm(sieves: &comminute_core::SieveSeries, w: &[f64]) -> Option<f64> {
-    let total: f64 = w.iter().sum();
-    let frac: Vec<f64> = w.iter().map(|v| v / total).collect();
-    SizeDistribution::from_retained(sieves.clone(), frac).ok()?.percent_passing_size(80.0).ok().map(|x| x * 1e3)
-}
-
 /// Refuses an `--output` CSV that is the configuration or the materials file (checked before
 /// the computing).
 fn check_output(global: &Global, a: &BatchArgs) -> Result<()> {
@@ -117,37 +106,30 @@ fn check_output(global: &Global, a: &BatchArgs) -> Result<()> {
     }
 }
 
+/// The `--json` text of a run's object with the command's `config` and `output`.
+fn with_config(mut v: serde_json::Value, a: &BatchArgs) -> Result<String> {
+    v["config"] = serde_json::to_value(&a.config)?;
+    v["output"] = serde_json::to_value(&a.output)?;
+    json(&v)
+}
+
 fn batch(global: &Global, a: &BatchArgs) -> Result<String> {
     check_output(global, a)?;
     let cfg = read_batch_config(&a.config, global.library()?)?;
-    let rates: Vec<f64> =
-        cfg.selection.rates(&cfg.sieves).iter().zip(&cfg.breakage.rate_factor).map(|(s, f)| s * f).collect();
-    let model = BatchGrinding::new(rates, cfg.breakage.b.clone())?;
-    let sol = model.solve(&cfg.feed)?;
-    let w: Vec<Vec<f64>> = sol.at_times(&cfg.times_s)?;
-    let times_min: Vec<f64> = cfg.times_s.iter().map(|t| t / 60.0).collect();
+    let run = runs::batch(&cfg)?;
+    let (model, w, times_min) = (&run.model, &run.w, &run.times_min);
     if let Some(path) = &a.output {
         let mut cols = vec![("feed".to_string(), cfg.feed.clone())];
-        cols.extend(times_min.iter().zip(&w).map(|(t, w)| (format!("{t}min"), w.clone())));
+        cols.extend(times_min.iter().zip(w).map(|(t, w)| (format!("{t}min"), w.clone())));
         write_file(path, &psd_csv(&cfg.sieves, &cols, a.form))?;
     }
     if global.json {
-        return json(&json!({
-            "config": a.config,
-            "method": sol.method(),
-            "sieves_mm": cfg.sieves.sizes().iter().map(|x| x * 1e3).collect::<Vec<_>>(),
-            "rate_per_min": model.rates().iter().map(|s| s * 60.0).collect::<Vec<_>>(),
-            "times_min": times_min,
-            "w": w,
-            "P80_mm": w.iter().map(|w| p80_mm(&cfg.sieves, w)).collect::<Vec<_>>(),
-            "mass_balance_error": w.iter().map(|w| (w.iter().sum::<f64>() - cfg.feed.iter().sum::<f64>()).abs()).fold(0.0, f64::max),
-            "output": a.output,
-        }));
+        return with_config(run.json(), a);
     }
     let mut out = format!(
         "batch grinding (M-17), {} classes, solved by {:?}\nbreakage: {}\n",
         cfg.sieves.n_classes(),
-        sol.method(),
+        run.method,
         cfg.breakage_label
     );
     let mut head =
@@ -167,21 +149,12 @@ fn batch(global: &Global, a: &BatchArgs) -> Result<String> {
         .collect();
     out.push_str("retained mass (%) per class\n");
     out.push_str(&table(&head, &rows));
-    let p80: Vec<String> = w.iter().map(|w| p80_mm(&cfg.sieves, w).map_or_else(|| "n/a".to_string(), num)).collect();
+    let p80: Vec<String> = run.p80_mm().into_iter().map(|p| p.map_or_else(|| "n/a".to_string(), num)).collect();
     out.push_str(&format!("P80_mm at each time: {}\n", p80.join(", ")));
     if let Some(p) = &a.output {
         out.push_str(&format!("wrote {}\n", p.display()));
     }
     Ok(out)
-}
-
-fn fractions(w: &[f64]) -> Vec<f64> {
-    let t: f64 = w.iter().sum();
-    w.iter().map(|v| if t > 0.0 { v / t } else { 0.0 }).collect()
-}
-
-fn t_per_h(kg_s: f64) -> f64 {
-    kg_s * 3.6
 }
 
 fn continuous(global: &Global, a: &BatchArgs) -> Result<String> {
@@ -190,63 +163,21 @@ fn continuous(global: &Global, a: &BatchArgs) -> Result<String> {
     if cfg.circuit.is_some() {
         anyhow::bail!("{}: has a [classifier] table: run it with `comminute pbm circuit`", a.config.display());
     }
-    let feed: Vec<f64> = cfg.feed_fractions.iter().map(|w| w * cfg.feed_rate_kg_s).collect();
-    let rep = cfg.mill.run(&feed)?;
-    let product = fractions(&rep.product_kg_s);
-    let dynamic =
-        match &cfg.dynamic {
-            Some(d) => {
-                let ContinuousMill::PerfectMixing { mill, .. } = &cfg.mill else {
-                    unreachable!("checked by the config reader")
-                };
-                let dm = DynamicMill::from_mill(mill, d.q_max_per_s)?;
-                let mut schedule = vec![FeedStep { time_s: 0.0, feed_kg_s: feed.clone() }];
-                schedule.extend(d.steps.iter().map(|&(t, r)| FeedStep {
-                    time_s: t,
-                    feed_kg_s: cfg.feed_fractions.iter().map(|w| w * r).collect(),
-                }));
-                Some(dm.simulate(&vec![0.0; feed.len()], &schedule, &d.times_s)?)
-            }
-            None => None,
-        };
+    let run = runs::continuous(&cfg)?;
+    let (rep, product, dynamic) = (&run.report, &run.product, &run.dynamic);
     if let Some(path) = &a.output {
-        let mut cols = vec![("feed".to_string(), cfg.feed_fractions.clone()), ("product".to_string(), product.clone())];
+        let mut cols =
+            vec![("feed".to_string(), cfg.feed_fractions.clone()), ("product".to_string(), product.to_vec())];
         if let Some(c) = &rep.contents_kg {
             cols.push(("contents".to_string(), fractions(c)));
         }
         write_file(path, &psd_csv(&cfg.sieves, &cols, a.form))?;
     }
-    let p80_feed = p80_mm(&cfg.sieves, &cfg.feed_fractions);
-    let p80_prod = p80_mm(&cfg.sieves, &product);
     if global.json {
-        let dyn_json = dynamic.as_ref().map(|d| {
-            json!({
-                "times_min": d.times_s.iter().map(|t| t / 60.0).collect::<Vec<_>>(),
-                "hold_up_t": d.contents_kg.iter().map(|c| c.iter().sum::<f64>() / 1000.0).collect::<Vec<_>>(),
-                "product_t_per_h": d.product_kg_s.iter().map(|p| t_per_h(p.iter().sum::<f64>())).collect::<Vec<_>>(),
-                "product_P80_mm": d.product_kg_s.iter().map(|p| p80_mm(&cfg.sieves, p)).collect::<Vec<_>>(),
-            })
-        });
-        return json(&json!({
-            "config": a.config,
-            "mill": cfg.mill.label(),
-            "feed_t_per_h": t_per_h(cfg.feed_rate_kg_s),
-            "sieves_mm": cfg.sieves.sizes().iter().map(|x| x * 1e3).collect::<Vec<_>>(),
-            "feed_retained": cfg.feed_fractions,
-            "product_retained": product,
-            "product_t_per_h": t_per_h(rep.product_kg_s.iter().sum::<f64>()),
-            "feed_P80_mm": p80_feed,
-            "product_P80_mm": p80_prod,
-            "hold_up_t": rep.hold_up_kg.map(|w| w / 1000.0),
-            "residence_time_min": rep.residence_time_s.map(|t| t / 60.0),
-            "q_max_per_min": rep.q_max_per_s.map(|q| q * 60.0),
-            "recycle_ratio": rep.recycle_ratio,
-            "iterations": rep.iterations,
-            "mass_balance_error": rep.mass_balance_error,
-            "dynamic": dyn_json,
-            "output": a.output,
-        }));
+        return with_config(run.json(), a);
     }
+    let p80_feed = p80_mm(&cfg.sieves, &cfg.feed_fractions);
+    let p80_prod = p80_mm(&cfg.sieves, product);
     let mut out = format!(
         "{}\nbreakage: {}\nfeed {} t/h\n",
         cfg.mill.label(),
@@ -315,39 +246,15 @@ fn circuit(global: &Global, a: &BatchArgs) -> Result<String> {
     let Some((curve, configuration)) = &cfg.circuit else {
         anyhow::bail!("{}: a circuit needs a [classifier.whiten] or [classifier.plitt] table", a.config.display());
     };
-    let feed: Vec<f64> = cfg.feed_fractions.iter().map(|w| w * cfg.feed_rate_kg_s).collect();
-    let c = ClosedCircuit::with_classifier(curve, &cfg.sieves, *configuration)?;
-    let mill: &dyn Mill = &cfg.mill;
-    let sol = c.solve(mill, &feed)?;
-    let st = &sol.streams;
-    let streams: [(&str, &Vec<f64>); 6] = [
-        ("fresh_feed", &st.fresh_feed),
-        ("mill_feed", &st.mill_feed),
-        ("mill_product", &st.mill_product),
-        ("classifier_feed", &st.classifier_feed),
-        ("recycle", &st.recycle),
-        ("product", &st.product),
-    ];
+    let run = runs::circuit(&cfg, curve, *configuration)?;
+    let sol = &run.solution;
+    let streams = run.streams();
     if let Some(path) = &a.output {
         let cols: Vec<(String, Vec<f64>)> = streams.iter().map(|(n, w)| (n.to_string(), fractions(w))).collect();
         write_file(path, &psd_csv(&cfg.sieves, &cols, a.form))?;
     }
     if global.json {
-        let mut s = serde_json::Map::new();
-        for (name, w) in &streams {
-            s.insert(name.to_string(), json!({"t_per_h": t_per_h(w.iter().sum::<f64>()), "retained": fractions(w), "P80_mm": p80_mm(&cfg.sieves, w)}));
-        }
-        return json(&json!({
-            "config": a.config,
-            "mill": cfg.mill.label(),
-            "configuration": format!("{configuration:?}").to_lowercase(),
-            "sieves_mm": cfg.sieves.sizes().iter().map(|x| x * 1e3).collect::<Vec<_>>(),
-            "streams": s,
-            "circulating_load_pct": sol.circulating_load_percent,
-            "mass_balance_error": sol.mass_balance_closure,
-            "convergence": sol.convergence,
-            "output": a.output,
-        }));
+        return with_config(run.json(), a);
     }
     let mut out = format!(
         "closed circuit ({configuration:?}): {} + classifier\nbreakage: {}\n",
