@@ -6,49 +6,17 @@ use std::path::{Path, PathBuf};
 use comminute_core::Material;
 use comminute_io::material_toml::{parse_materials as parse_doc, read_materials as read_file};
 use comminute_io::materials::MaterialLibrary;
+use comminute_sim::materials::material_entry;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
-use serde_json::{Value, json};
 
 use crate::convert::{json_to_py, mapping_to_toml_text};
 use crate::errors::{OrIoError, OrValueError};
 
-/// A material in the schema of a materials file's `[[material]]` entry (the field's units),
-/// the inverse of the reader's conversion to SI.
-pub fn material_value(m: &Material) -> Value {
-    json!({
-        "name": m.name,
-        "source": m.source,
-        "e_inf_j_kg": m.e_inf_j_kg,
-        "d0_mm": m.d0_m * 1e3,
-        "phi": m.phi,
-        "sigma_inf": m.sigma_inf,
-        "d0_sigma_mm": m.d0_sigma_m * 1e3,
-        "theta": m.theta,
-        "e_max_j_kg": m.e_max_j_kg,
-        "gamma": m.gamma_damage,
-        "density_g_cm3": m.density_kg_m3 / 1000.0,
-        "beta_shape": m.beta_shape,
-        "A_pct": m.t10_a_pct,
-        "b_prime": m.t10_b_prime,
-        "ta_pct": m.ta_pct,
-        "jk_ta": m.jk_ta,
-        "kappa": m.kappa,
-        "kappa_source": m.kappa_source,
-        "dA_mm": m.abrasion_d_a_m * 1e3,
-        "k": m.abrasion_k,
-        "bond_wi_kwh_t": m.bond_wi_kwh_t,
-        "king_alpha": m.king_alpha,
-        "jk": m.jk_a_b.map(|(a, b)| json!({"A_pct": a, "b_t_per_kwh": b})),
-        "notes": m.notes,
-        "t_family": { "n": m.t_family.n, "a": m.t_family.a, "b": m.t_family.b },
-    })
-}
-
 fn materials_to_py<'py>(py: Python<'py>, ms: &[Material]) -> PyResult<Bound<'py, PyList>> {
     let l = PyList::empty(py);
     for m in ms {
-        l.append(json_to_py(py, &material_value(m))?)?;
+        l.append(json_to_py(py, &material_entry(m))?)?;
     }
     Ok(l)
 }
@@ -120,7 +88,7 @@ fn library_all<'py>(py: Python<'py>, library: Option<&Bound<'py, PyAny>>) -> PyR
 fn library_get<'py>(py: Python<'py>, name: &str, library: Option<&Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
     let lib = self::library(library)?;
     let m = lib.get(name).or_value_error()?;
-    json_to_py(py, &material_value(&m))
+    json_to_py(py, &material_entry(&m))
 }
 
 /// Registers the functions of this module.
