@@ -18,14 +18,15 @@ use comminute_pbm::backcalc::{
 };
 use serde_json::{Value, json};
 
-use crate::{Result, SimError};
+use crate::error::{Result, SimError};
 
 /// A parameter and its standard error, scaled (to the reported unit).
 fn pe_json(p: &ParamEstimate, scale: f64) -> Value {
     json!({"value": p.value * scale, "std_error": p.std_error.map(|s| s * scale)})
 }
 
-fn jk_json(f: &JkFit) -> Value {
+/// A JK fit (M-1) as JSON: A, b, A*b with their standard errors and the fit's quality.
+pub fn jk_json(f: &JkFit) -> Value {
     json!({
         "A_pct": f.a_pct.value, "A_std_error_pct": f.a_pct.std_error,
         "b_t_per_kwh": f.b_t_per_kwh.value, "b_std_error_t_per_kwh": f.b_t_per_kwh.std_error,

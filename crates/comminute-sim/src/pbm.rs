@@ -14,7 +14,7 @@ use comminute_pbm::dynamic::{DynamicMill, DynamicSolution, FeedStep};
 use comminute_pbm::mills::{ContinuousMill, MillReport};
 use serde_json::{Value, json};
 
-use crate::Result;
+use crate::error::Result;
 
 /// The size (mm) 80 % of the mass `w` (per class, any total) passes; `None` where it is not
 /// defined.

@@ -9,12 +9,12 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use comminute_breakage::fit::common::ParamEstimate;
-use comminute_breakage::fit::jk::JkFit;
 use comminute_breakage::t10::JkT10;
 use comminute_dem::breakage::BreakageCriterion;
 use comminute_dem::dwt::{DropWeightResult, DropWeightSeries, drop_weight_series};
 use comminute_io::dwt_config::{DEFAULT_DWT_TOML, DwtConfig, parse_dwt_config, read_dwt_config};
 use comminute_report::{Chart, Series, render_png, render_svg};
+use comminute_sim::fits::jk_json;
 use serde_json::{Value, json};
 
 use crate::Global;
@@ -103,15 +103,6 @@ fn within_2se(p: &ParamEstimate, input: f64) -> Option<bool> {
     p.std_error.map(|s| (p.value - input).abs() <= 2.0 * s)
 }
 
-fn fit_json(f: &JkFit) -> Value {
-    json!({
-        "A_pct": f.a_pct.value, "A_std_error_pct": f.a_pct.std_error,
-        "b_t_per_kwh": f.b_t_per_kwh.value, "b_std_error_t_per_kwh": f.b_t_per_kwh.std_error,
-        "Axb": f.axb, "Axb_std_error": f.axb_std_error,
-        "r2": f.r2, "rmse_pct": f.rmse_pct, "n": f.n, "A_at_bound": f.at_bound,
-    })
-}
-
 fn mean_sd(x: &[f64]) -> (Option<f64>, Option<f64>) {
     let n = x.len() as f64;
     if x.is_empty() {
@@ -154,7 +145,7 @@ fn summary_json(cfg: &DwtConfig, s: &DropWeightSeries, threads: usize, wall_s: f
         "input": {
             "A_pct": input.a_pct, "b_t_per_kwh": input.b_t_per_kwh, "Axb": input.axb(), "king_alpha": o.ore.alpha,
         },
-        "fit": fit_json(&s.fit),
+        "fit": jk_json(&s.fit),
         "a_within_2se": within_2se(&s.fit.a_pct, input.a_pct),
         "b_within_2se": within_2se(&s.fit.b_t_per_kwh, input.b_t_per_kwh),
         "tests": s.tests.len(),
