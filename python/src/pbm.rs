@@ -2,6 +2,10 @@
 //! TOML file or a mapping in the same schema (`comminute_io::pbm_config`); the runs and their
 //! results, the commands' `--json` objects, are `comminute_sim::pbm`'s.
 
+use std::path::Path;
+
+use comminute_io::IoError;
+use comminute_io::materials::MaterialLibrary;
 use comminute_io::pbm_config::{
     parse_batch_config, parse_continuous_config, read_batch_config, read_continuous_config,
 };
@@ -13,6 +17,21 @@ use crate::convert::{ConfigSource, json_to_py};
 use crate::errors::{OrValueError, in_input};
 use crate::materials::library;
 
+/// The configuration of a call (a path or a mapping, see [`ConfigSource`]) read with the
+/// materials of `library`, and its label in messages.
+fn read_config<T>(
+    config: &Bound<'_, PyAny>,
+    library: Option<&Bound<'_, PyAny>>,
+    read: fn(&Path, &MaterialLibrary) -> Result<T, IoError>,
+    parse: fn(&Path, &str, &MaterialLibrary) -> Result<T, IoError>,
+) -> PyResult<(String, T)> {
+    let src = ConfigSource::from_py(config)?;
+    let label = src.label();
+    let lib = self::library(library)?;
+    let cfg = src.read(&lib, read, parse)?;
+    Ok((label, cfg))
+}
+
 /// Batch grinding (M-17), solved exactly: the retained fractions `w` at each of the
 /// configuration's times (`[time][class]`).
 #[pyfunction]
@@ -22,10 +41,7 @@ fn pbm_batch<'py>(
     config: &Bound<'py, PyAny>,
     library: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let src = ConfigSource::from_py(config)?;
-    let label = src.label();
-    let lib = self::library(library)?;
-    let cfg = src.read(&lib, read_batch_config, parse_batch_config)?;
+    let (label, cfg) = read_config(config, library, read_batch_config, parse_batch_config)?;
     let run = py.detach(|| runs::batch(&cfg)).in_input(&label)?;
     let mut v = run.json();
     v["config"] = json!(label);
@@ -43,10 +59,7 @@ fn pbm_continuous<'py>(
     config: &Bound<'py, PyAny>,
     library: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let src = ConfigSource::from_py(config)?;
-    let label = src.label();
-    let lib = self::library(library)?;
-    let cfg = src.read(&lib, read_continuous_config, parse_continuous_config)?;
+    let (label, cfg) = read_config(config, library, read_continuous_config, parse_continuous_config)?;
     if cfg.circuit.is_some() {
         return Err(in_input(&label, "has a [classifier] table: run it with pbm_circuit"));
     }
@@ -67,10 +80,7 @@ fn pbm_circuit<'py>(
     config: &Bound<'py, PyAny>,
     library: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let src = ConfigSource::from_py(config)?;
-    let label = src.label();
-    let lib = self::library(library)?;
-    let cfg = src.read(&lib, read_continuous_config, parse_continuous_config)?;
+    let (label, cfg) = read_config(config, library, read_continuous_config, parse_continuous_config)?;
     let Some((curve, configuration)) = &cfg.circuit else {
         return Err(in_input(&label, "a circuit needs a [classifier.whiten] or [classifier.plitt] table"));
     };
