@@ -26,16 +26,9 @@ from . import _native
 from ._results import Result, array
 from .materials import LibraryArg, library_spec
 from .progress import ProgressArg, reporter
+from .simulate import _config
 
 PathArg = Union[str, os.PathLike]
-
-
-def _path_or(config: Any) -> Any:
-    if config is None or isinstance(config, (str, Mapping)):
-        return config
-    if isinstance(config, os.PathLike):
-        return os.fspath(config)
-    raise TypeError(f"config must be a TOML file, a dict or None, not {type(config).__name__}")
 
 
 def _resume(resume: Union[None, str, os.PathLike]) -> Optional[str]:
@@ -106,7 +99,7 @@ def dem_mill(
     file) to continue from, for a further measuring window."""
     with reporter(progress, desc="DEM") as report:
         d = _native.dem_mill(
-            _path_or(config), threads=threads, allow_large=allow_large, progress=report, resume=_resume(resume), **mill
+            _config(config), threads=threads, allow_large=allow_large, progress=report, resume=_resume(resume), **mill
         )
     return MillRun._from_native(d)
 
@@ -124,6 +117,6 @@ def dem_scene(
     checkpoint (``resume``)."""
     with reporter(progress, desc="DEM") as report:
         d = _native.dem_scene(
-            _path_or(config), threads=threads, progress=report, resume=_resume(resume), library=library_spec(library)
+            _config(config), threads=threads, progress=report, resume=_resume(resume), library=library_spec(library)
         )
     return DemRun._from_native(d)

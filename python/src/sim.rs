@@ -85,13 +85,7 @@ fn simulation_py<'py>(py: Python<'py>, sim: &Simulation) -> PyResult<Bound<'py, 
     d.set_item("sieves_mm", PyArray1::from_vec(py, cfg.sieves.sizes().iter().map(|x| x * 1e3).collect()))?;
     d.set_item("times_min", PyArray1::from_vec(py, mech.batch.times_s.iter().map(|t| t / 60.0).collect()))?;
     d.set_item("retained", rows(py, &mech.batch.retained)?)?;
-    let passing: Vec<Vec<f64>> = mech
-        .batch
-        .retained
-        .iter()
-        .map(|w| (0..n).map(|i| 100.0 * w[i..].iter().map(|v| v.max(0.0)).sum::<f64>().min(1.0)).collect())
-        .collect();
-    d.set_item("passing_pct", rows(py, &passing)?)?;
+    d.set_item("passing_pct", rows(py, &sim.passing_pct())?)?;
     d.set_item("p80_um", mech.p80_m.iter().map(|p| p.map(|v| v * 1e6)).collect::<Vec<_>>())?;
     let r = &mech.rates;
     d.set_item("rate_size_mm", PyArray1::from_vec(py, r.iter().map(|r| r.size_m * 1e3).collect()))?;
@@ -163,14 +157,15 @@ fn sweep<'py>(
     let cfg = simulate_config(Some(config))?;
     let lib = self::library(library)?;
     let plan = SweepPlan::new(&cfg, &lib).map_err(sim_error)?;
+    // Without a cache folder: a temporary one, removed after the run.
     let temp = cache.is_none().then(|| {
         static RUNS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
         let k = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         std::env::temp_dir().join(format!("comminute-sweep-{}-{k}", std::process::id()))
     });
-    let folder = cache.or(temp.clone()).expect("a cache folder");
+    let folder = cache.as_deref().or(temp.as_deref()).expect("a cache folder or a temporary one");
     let mut reporter = Progress::new(progress);
-    let r = py.detach(|| plan.run(&lib, &folder, allow_large, &mut Stoppable(|f| reporter.report(f))));
+    let r = py.detach(|| plan.run(&lib, folder, allow_large, &mut Stoppable(|f| reporter.report(f))));
     if let Some(t) = &temp {
         let _ = std::fs::remove_dir_all(t);
     }
@@ -214,15 +209,27 @@ fn open_checkpoint<T: serde::de::DeserializeOwned>(
     Ok(opened.value)
 }
 
-/// The particles of a world in the order of their ids: positions (m, lab frame), velocities
-/// (m/s) and radii (m).
-fn particles<'py>(py: Python<'py>, w: &World, d: &Bound<'py, PyDict>) -> PyResult<()> {
+/// What a DEM run returns: its summary, the collision energies of each type above the cut-off
+/// (J), the particles of its final world in the order of their ids (positions in m, lab frame,
+/// velocities in m/s, radii in m) and its checkpoint (text).
+fn dem_run_dict<'py>(
+    py: Python<'py>,
+    summary: &serde_json::Value,
+    spectrum: &comminute_dem::spectrum::Spectrum,
+    w: &World,
+    checkpoint: String,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("summary", json_to_py(py, summary)?)?;
+    d.set_item("energies_ball_ball_j", PyArray1::from_vec(py, spectrum.energies_ball_ball_j.clone()))?;
+    d.set_item("energies_ball_wall_j", PyArray1::from_vec(py, spectrum.energies_ball_wall_j.clone()))?;
     let order = w.indices_by_id();
     let v3 = |v: &[glam::DVec3]| order.iter().map(|&i| v[i].to_array().to_vec()).collect::<Vec<_>>();
     d.set_item("positions_m", rows(py, &v3(&w.pos))?)?;
     d.set_item("velocities_m_s", rows(py, &v3(&w.vel))?)?;
     d.set_item("radii_m", PyArray1::from_vec(py, order.iter().map(|&i| w.radius[i]).collect()))?;
-    Ok(())
+    d.set_item("checkpoint", checkpoint)?;
+    Ok(d)
 }
 
 /// The `[mill]` table of a DEM mill: `config` (a `dem run` TOML file with a `[mill]`, or a dict
@@ -292,13 +299,8 @@ fn dem_mill<'py>(
     let r =
         py.detach(|| run_mill_from(&spec, start, &mut Stoppable(|f| reporter.report(f)), None).map_err(SimError::from));
     let r = finish(reporter, r)?;
-    let d = PyDict::new(py);
-    d.set_item("summary", json_to_py(py, &mill_summary(&r, &mill_json))?)?;
-    d.set_item("energies_ball_ball_j", PyArray1::from_vec(py, r.spectrum.energies_ball_ball_j.clone()))?;
-    d.set_item("energies_ball_wall_j", PyArray1::from_vec(py, r.spectrum.energies_ball_wall_j.clone()))?;
-    particles(py, &r.checkpoint.world, &d)?;
-    d.set_item("checkpoint", checkpoint::seal(CheckpointKind::Mill, &r.checkpoint).map_err(sim_error_dem)?)?;
-    Ok(d)
+    let cp = checkpoint::seal(CheckpointKind::Mill, &r.checkpoint).map_err(sim_error_dem)?;
+    dem_run_dict(py, &mill_summary(&r, &mill_json), &r.spectrum, &r.checkpoint.world, cp)
 }
 
 fn sim_error_dem(e: comminute_dem::DemError) -> PyErr {
@@ -353,13 +355,8 @@ fn dem_scene<'py>(
             .map_err(SimError::from)
     });
     let r = finish(reporter, r)?;
-    let d = PyDict::new(py);
-    d.set_item("summary", json_to_py(py, &scene_summary(&r, &scene))?)?;
-    d.set_item("energies_ball_ball_j", PyArray1::from_vec(py, r.spectrum.energies_ball_ball_j.clone()))?;
-    d.set_item("energies_ball_wall_j", PyArray1::from_vec(py, r.spectrum.energies_ball_wall_j.clone()))?;
-    particles(py, &r.world, &d)?;
-    d.set_item("checkpoint", checkpoint::seal(CheckpointKind::Scene, &r.world).map_err(sim_error_dem)?)?;
-    Ok(d)
+    let cp = checkpoint::seal(CheckpointKind::Scene, &r.world).map_err(sim_error_dem)?;
+    dem_run_dict(py, &scene_summary(&r, &scene), &r.spectrum, &r.world, cp)
 }
 
 /// Reads an STL drum (`scale_m_per_unit`) and returns its triangle count: the check of a drum

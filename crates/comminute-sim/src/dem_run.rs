@@ -7,6 +7,7 @@ use std::path::Path;
 use comminute_dem::mesh::TriMesh;
 use comminute_dem::mill::{MillResult, MillSpec};
 use comminute_dem::scene::{SceneResult, SceneSpec};
+use comminute_dem::spectrum::Spectrum;
 use comminute_io::simulate_config::MillToml;
 use serde_json::json;
 
@@ -69,10 +70,28 @@ pub fn mill_spec(m: &MillToml, threads: usize, allow_large: bool) -> Result<(Mil
     Ok((spec, mill_json))
 }
 
+/// `summary` with the keys of a run's collision spectrum: the frequencies above the cut-off and
+/// the median energies, overall and per collision type, and the cut-off. (The keys of a JSON
+/// object are sorted, so where they are added does not change the text.)
+fn with_spectrum(mut summary: serde_json::Value, s: &Spectrum) -> serde_json::Value {
+    let keys = json!({
+        "collision_frequency_per_s": s.overall.frequency_per_s,
+        "median_energy_j": s.overall.median_energy_j,
+        "collision_frequency_ball_ball_per_s": s.ball_ball.frequency_per_s,
+        "median_energy_ball_ball_j": s.ball_ball.median_energy_j,
+        "collision_frequency_ball_wall_per_s": s.ball_wall.frequency_per_s,
+        "median_energy_ball_wall_j": s.ball_wall.median_energy_j,
+        "cutoff_j": s.cutoff_j,
+    });
+    if let (Some(o), serde_json::Value::Object(k)) = (summary.as_object_mut(), keys) {
+        o.extend(k);
+    }
+    summary
+}
+
 /// The summary of a mill's run (`mill`: its table, [`mill_spec`]'s second value).
 pub fn mill_summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Value {
-    let s = &r.spectrum;
-    json!({
+    let summary = json!({
         "n_balls": r.n_balls,
         "ball_sizes": r.ball_sizes.iter().map(|b| json!({"diameter_mm": b.diameter_m * 1e3, "mass_fraction": b.mass_fraction,
             "count": b.count, "actual_mass_fraction": b.actual_mass_fraction})).collect::<Vec<_>>(),
@@ -93,25 +112,18 @@ pub fn mill_summary(r: &MillResult, mill: &serde_json::Value) -> serde_json::Val
         "mechanical_energy_rate_w": r.mechanical_energy_rate_w,
         "power_wall_work_w": r.power_wall_work_w,
         "power_torque_no_rolling_reaction_w": r.power_torque_no_rolling_reaction_w,
-        "collision_frequency_per_s": s.overall.frequency_per_s,
-        "median_energy_j": s.overall.median_energy_j,
-        "collision_frequency_ball_ball_per_s": s.ball_ball.frequency_per_s,
-        "median_energy_ball_ball_j": s.ball_ball.median_energy_j,
-        "collision_frequency_ball_wall_per_s": s.ball_wall.frequency_per_s,
-        "median_energy_ball_wall_j": s.ball_wall.median_energy_j,
-        "cutoff_j": s.cutoff_j,
         "mean_contacts": {"ball_ball": r.mean_contacts[0], "ball_wall": r.mean_contacts[1]},
         "toe_deg": r.toe_shoulder_deg.map(|t| t.0),
         "shoulder_deg": r.toe_shoulder_deg.map(|t| t.1),
         "mill": mill,
-    })
+    });
+    with_spectrum(summary, &r.spectrum)
 }
 
 /// The summary of a scene's run.
 pub fn scene_summary(r: &SceneResult, scene: &SceneSpec) -> serde_json::Value {
-    let s = &r.spectrum;
     let v3 = |v: &glam::DVec3| [v.x, v.y, v.z];
-    json!({
+    let summary = json!({
         "scene": true,
         "n_balls": r.positions_m.len(),
         "steps": r.steps,
@@ -126,13 +138,6 @@ pub fn scene_summary(r: &SceneResult, scene: &SceneSpec) -> serde_json::Value {
         "dissipated_j": {"normal": r.dissipated_j[0], "tangential": r.dissipated_j[1], "rolling": r.dissipated_j[2]},
         "kinetic_energy_j": {"initial": r.kinetic_energy_j[0], "final": r.kinetic_energy_j[1]},
         "potential_energy_j": {"initial": r.potential_energy_j[0], "final": r.potential_energy_j[1]},
-        "collision_frequency_per_s": s.overall.frequency_per_s,
-        "median_energy_j": s.overall.median_energy_j,
-        "collision_frequency_ball_ball_per_s": s.ball_ball.frequency_per_s,
-        "median_energy_ball_ball_j": s.ball_ball.median_energy_j,
-        "collision_frequency_ball_wall_per_s": s.ball_wall.frequency_per_s,
-        "median_energy_ball_wall_j": s.ball_wall.median_energy_j,
-        "cutoff_j": s.cutoff_j,
         "events": r.events.len(),
         "mesh_triangles": scene.meshes.iter().map(|m| m.mesh.len()).collect::<Vec<_>>(),
         "particles": r.positions_m.iter().zip(&r.velocities_m_s).zip(&r.omega_rad_s).map(|((p, v), w)| json!({
@@ -149,5 +154,6 @@ pub fn scene_summary(r: &SceneResult, scene: &SceneSpec) -> serde_json::Value {
             "passing_start": b.product_start.passing,
             "passing_end": b.product_end.passing,
         })),
-    })
+    });
+    with_spectrum(summary, &r.spectrum)
 }

@@ -100,6 +100,16 @@ impl Simulation {
         self.power_w.map(|p| p / self.holdup_kg) // W/kg = kW/t
     }
 
+    /// The product at each output time as cumulative % passing each sieve (`[time][sieve]`,
+    /// the sieve the upper size of each class; negative fractions of the integration as 0).
+    pub fn passing_pct(&self) -> Vec<Vec<f64>> {
+        let n = self.config.sieves.n_classes();
+        let passing = |w: &[f64]| -> Vec<f64> {
+            (0..n).map(|i| 100.0 * w[i..].iter().map(|v| v.max(0.0)).sum::<f64>().min(1.0)).collect()
+        };
+        self.mechanistic.batch.retained.iter().map(|w| passing(w)).collect()
+    }
+
     /// The median collision energy (J) ([`median_collision_energy_j`]).
     pub fn median_collision_energy_j(&self) -> Option<f64> {
         median_collision_energy_j(self.dem.as_ref(), &self.environment)

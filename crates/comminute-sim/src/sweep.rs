@@ -213,11 +213,11 @@ impl SweepPlan {
             .filter(|m| at_reference(m).is_none())
             .map(|m| solve(&cfg.mill, m).map(|r| (m.clone(), r.0)))
             .collect::<Result<_>>()?;
-        let refs: Vec<(String, Option<Mechanistic>)> = materials
+        let refs: Vec<(String, &Option<Mechanistic>)> = materials
             .iter()
             .map(|m| match at_reference(m) {
-                Some(i) => (m.clone(), results[i].0.clone()),
-                None => (m.clone(), extra_refs.iter().find(|r| &r.0 == m).expect("solved above").1.clone()),
+                Some(i) => (m.clone(), &results[i].0),
+                None => (m.clone(), &extra_refs.iter().find(|r| &r.0 == m).expect("solved above").1),
             })
             .collect();
         let ref_cond = conditions(&cfg.mill)?;
@@ -236,7 +236,7 @@ impl SweepPlan {
         for (p, (mech, h, power)) in points.iter().zip(&results) {
             let k = mill_index(&p.mill);
             let (dem, cached) = (&dems[k].0, dems[k].1);
-            let reference = &refs.iter().find(|r| r.0 == p.material).expect("reference run").1;
+            let reference = refs.iter().find(|r| r.0 == p.material).expect("reference run").1;
             let target = conditions(&p.mill)?;
             let ratio = |model| ScaleUp::new(ref_cond, target, model).map(|s| (s.ratio(), s.in_validity_range()));
             let (austin_r, austin_ok) = ratio(ScaleUpModel::Austin)?;

@@ -71,15 +71,12 @@ pub fn write_outputs(out: &Path, sim: &Simulation, wall_s: f64) -> Result<serde_
     write_file(&out.join("spectrum.csv"), &csv)?;
 
     // ---- products.csv: % passing each sieve at each time.
-    let passing = |w: &[f64]| -> Vec<f64> {
-        (0..n).map(|i| 100.0 * w[i..].iter().map(|v| v.max(0.0)).sum::<f64>().min(1.0)).collect()
-    };
     let mut csv = String::from("sieve_mm");
     for t in &times_min {
         csv.push_str(&format!(",passing_pct_{}min", fmt_sig(*t, 4)));
     }
     csv.push('\n');
-    let pass: Vec<Vec<f64>> = mech.batch.retained.iter().map(|w| passing(w)).collect();
+    let pass = sim.passing_pct();
     for i in 0..n {
         csv.push_str(&format!("{}", sieves.upper(i) * 1e3));
         for p in &pass {
