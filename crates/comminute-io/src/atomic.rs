@@ -5,6 +5,16 @@ use std::path::Path;
 
 use crate::error::IoError;
 
+/// A name part that no other write has at the same time: the process id, a count of this
+/// process's writes and the clock's nanoseconds (processes on several machines that share a
+/// folder can have the same id).
+fn unique_suffix() -> String {
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.subsec_nanos());
+    format!("{}-{n}-{ns:09}", std::process::id())
+}
+
 /// Writes `contents` to `path` atomically: a reader sees either the old file or the complete
 /// new one, never a partial write; the temporary file is removed on an error and, through
 /// [`crate::staging::remove_all_staging`], on an interrupt (a killed process leaves a `.tmp` file).
@@ -12,7 +22,7 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), IoError> {
     let io_err = |error| IoError::Io { path: path.to_path_buf(), error };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| io_err(std::io::Error::other("not a file path")))?;
-    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), unique_suffix()));
     if crate::staging::interrupted() {
         return Err(io_err(std::io::Error::other("interrupted")));
     }

@@ -43,6 +43,15 @@ pub enum SimError {
     /// An input the pipeline cannot use, with what to change.
     #[error("{0}")]
     Input(String),
+    /// Conditions of a sweep that failed while the others finished (their DEM records are in
+    /// the cache, so a rerun does only the rest).
+    #[error("{}", sweep_failures(failures, *conditions))]
+    Sweep {
+        /// The failed conditions, in the order of the grid.
+        failures: Vec<crate::sweep::Failure>,
+        /// Conditions of the sweep in all.
+        conditions: usize,
+    },
     /// An error of a library with what the pipeline was doing (`"{context}: {source}"`).
     #[error("{context}: {}", chain(inner))]
     Context {
@@ -57,6 +66,18 @@ impl From<DemError> for SimError {
     fn from(e: DemError) -> Self {
         SimError::Dem(e)
     }
+}
+
+/// The message of [`SimError::Sweep`]: a count, then one line per failed condition.
+fn sweep_failures(failures: &[crate::sweep::Failure], conditions: usize) -> String {
+    let mut s = format!(
+        "{} of {conditions} sweep conditions failed (the others finished; their DEM runs are in the cache, so a rerun does only the rest):",
+        failures.len()
+    );
+    for f in failures {
+        s.push_str(&format!("\n  {}: {}", f.condition, f.error));
+    }
+    s
 }
 
 /// An error's message followed by those of its sources, `": "` between them.
@@ -93,7 +114,7 @@ impl SimError {
         match self {
             SimError::Io(_) | SimError::Core(_) | SimError::Breakage(_) | SimError::Input(_) | SimError::Pbm(_) => true,
             SimError::Dem(e) => matches!(e, DemError::Invalid(_) | DemError::Checkpoint(_) | DemError::Mesh(_)),
-            SimError::Mechanistic(_) | SimError::File { .. } => false,
+            SimError::Mechanistic(_) | SimError::File { .. } | SimError::Sweep { .. } => false,
             SimError::Context { inner, .. } => inner.is_input(),
         }
     }

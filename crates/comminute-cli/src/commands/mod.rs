@@ -16,4 +16,6 @@ pub mod scaleup;
 pub mod simulate;
 pub mod simulate_report;
 pub mod sweep;
+#[cfg(feature = "mpi")]
+pub mod sweep_mpi;
 pub mod validate;

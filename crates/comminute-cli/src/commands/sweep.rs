@@ -15,7 +15,8 @@ use comminute_io::simulate_config::read_simulate_config;
 use comminute_report::{
     Block, Chart, HtmlTable, Report, Section, Series, fmt_num, render_html, render_png, render_svg,
 };
-use comminute_sim::sweep::SweepPlan;
+use comminute_io::outdir::OutputDir;
+use comminute_sim::sweep::{SweepPlan, SweepResult};
 
 use crate::Global;
 use crate::common::{json, write_file};
@@ -38,21 +39,55 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Threads of each MPI rank for its DEM runs and models (under `mpirun`; the results do
+    /// not depend on it). One rank per core by default.
+    #[cfg(feature = "mpi")]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads_per_rank: u32,
+    /// Run more threads on a machine than it has cores (under `mpirun`: ranks per machine times
+    /// `--threads-per-rank`), refused otherwise.
+    #[cfg(feature = "mpi")]
+    #[arg(long)]
+    pub oversubscribe: bool,
+}
+
+/// The cache folder of a sweep: `--cache`, else `OUT/dem-cache`.
+pub fn cache_dir(a: &SweepArgs) -> PathBuf {
+    a.cache.clone().unwrap_or_else(|| a.out.join("dem-cache"))
+}
+
+/// The staged output folder of a sweep (the cache kept when it lies inside).
+pub fn stage(global: &Global, a: &SweepArgs) -> Result<OutputDir> {
+    let keep = crate::common::cache_entry(&a.out, &cache_dir(a));
+    crate::common::begin_output(global, &a.out, &[Some(a.config.as_path())], &[keep.as_deref().unwrap_or("")])
+}
+
+/// Tells stderr, before the runs, the points that will fail whatever the DEM gives (a material
+/// that was not found).
+pub fn warn_unrunnable(plan: &SweepPlan) {
+    for (p, e) in plan.points.iter().zip(&plan.point_errors) {
+        if let Some(e) = e {
+            eprintln!("sweep: {} will fail: {e}", p.describe());
+        }
+    }
 }
 
 /// Entry point.
 pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
+    #[cfg(feature = "mpi")]
+    if crate::commands::sweep_mpi::launched() {
+        return crate::commands::sweep_mpi::run(global, a);
+    }
     let t0 = Instant::now();
     let cfg = read_simulate_config(&a.config)?;
     let lib = global.library()?;
     // Every grid point is checked before any DEM runs.
     let plan = SweepPlan::new(&cfg, lib)?;
-    let cache = a.cache.clone().unwrap_or_else(|| a.out.join("dem-cache"));
-    let keep = crate::common::cache_entry(&a.out, &cache);
-    let od =
-        crate::common::begin_output(global, &a.out, &[Some(a.config.as_path())], &[keep.as_deref().unwrap_or("")])?;
+    let cache = cache_dir(a);
+    let od = stage(global, a)?;
     let (points, mills) = (&plan.points, &plan.mills);
     if !global.json {
+        warn_unrunnable(&plan);
         eprintln!(
             "sweep: {} grid points, {} mills (DEM), {} threads",
             points.len(),
@@ -66,7 +101,22 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let (header, rows, summary, dems) = (&sweep.header, &sweep.rows, &sweep.summary, &sweep.dems);
+    write(global, a, &plan, &sweep, od, t0)
+}
+
+/// Writes a sweep's outputs into the staged folder `od` and finishes it: `sweep.csv`,
+/// `sweep.json` (with the command's wall time from `t0`), the S1 chart and `index.html`.
+/// Returns the text to print (the summary with `--json`).
+pub fn write(
+    global: &Global,
+    a: &SweepArgs,
+    plan: &SweepPlan,
+    sweep: &SweepResult,
+    od: OutputDir,
+    t0: Instant,
+) -> Result<String> {
+    let (cfg, points, mills) = (&plan.config, &plan.points, &plan.mills);
+    let (header, rows, summary, dems) = (&sweep.header, &sweep.rows, &sweep.summary, &sweep.mills);
     let materials = &sweep.materials;
     let csv = sweep.csv();
     write_file(&od.path().join("sweep.csv"), &csv)?;
@@ -143,7 +193,7 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
         "{} points, {} DEM runs ({} from the cache), {:.1} s\n",
         points.len(),
         mills.len(),
-        dems.iter().filter(|d| d.1).count(),
+        dems.iter().filter(|d| d.cached).count(),
         t0.elapsed().as_secs_f64()
     );
     s.push_str(&crate::common::table(&show.iter().map(|s| s.to_string()).collect::<Vec<_>>(), &table_rows));
