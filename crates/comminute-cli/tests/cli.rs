@@ -748,3 +748,22 @@ fn dwt_simulate_bad_config_names_the_key_and_writes_nothing() {
     let err = fails(&["dwt", "simulate", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(err.contains("ore.king_alpha"), "{err}");
 }
+
+/// A build without the `mpi` feature started by an MPI launcher refuses a sweep (each rank
+/// would run all of it and write the same folder) and says how to build one that distributes.
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn a_sweep_under_mpirun_without_the_mpi_feature_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::bin()
+        .args(["sweep", "crates/comminute-cli/tests/golden/sweep-small-mill.toml", "--out"])
+        .arg(dir.path().join("out"))
+        .env("OMPI_COMM_WORLD_SIZE", "2")
+        .current_dir(common::examples().join(".."))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("built without MPI") && err.contains("--features mpi"), "{err}");
+    assert!(!dir.path().join("out").exists());
+}

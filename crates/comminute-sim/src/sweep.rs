@@ -132,13 +132,13 @@ pub fn conditions(m: &MillToml) -> Result<MillConditions> {
     Ok(MillConditions::new(m.diameter_m, m.ball_filling, m.speed_fraction, m.ball_mm * 1e-3)?)
 }
 
-/// A mill in words, for messages: `D = 0.3 m, 68 % of critical, J = 0.3, 25 mm balls, square
-/// liner`.
+/// A mill in words, for messages, with the values of the configuration: `D = 0.3 m, speed 0.68
+/// of critical, J = 0.3, 25 mm balls, square liner`.
 pub fn describe_mill(m: &MillToml) -> String {
     format!(
-        "D = {} m, {} % of critical, J = {}, {} mm balls, {} liner",
+        "D = {} m, speed {} of critical, J = {}, {} mm balls, {} liner",
         m.diameter_m,
-        m.speed_fraction * 100.0,
+        m.speed_fraction,
         m.ball_filling,
         m.ball_mm,
         format!("{:?}", m.liner).to_lowercase()
@@ -337,8 +337,7 @@ impl SweepPlan {
     pub fn model_tasks(&self) -> Vec<ModelTask> {
         let ok = |i: &usize| self.point_errors[*i].is_none();
         let mut tasks: Vec<ModelTask> = (0..self.points.len()).filter(ok).map(ModelTask::Point).collect();
-        let mut materials: Vec<&String> =
-            (0..self.points.len()).filter(ok).map(|i| &self.points[i].material).collect();
+        let mut materials: Vec<&String> = (0..self.points.len()).filter(ok).map(|i| &self.points[i].material).collect();
         materials.sort();
         materials.dedup();
         for m in materials {
@@ -526,8 +525,7 @@ impl SweepPlan {
             let h = o.holdup_kg;
             let pm = o.power_w.map(|w| w / h);
             let fit = o.model.as_ref().and_then(|m| m.austin_fit);
-            let s1_ratio =
-                o.s1_per_min().zip(reference.s1_per_min()).filter(|(_, b)| *b > 0.0).map(|(a, b)| a / b);
+            let s1_ratio = o.s1_per_min().zip(reference.s1_per_min()).filter(|(_, b)| *b > 0.0).map(|(a, b)| a / b);
             let austin_ratio_fit = o.austin_s1_per_min().zip(reference.austin_s1_per_min()).map(|(a, b)| a / b);
             let f = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.6e}"));
             let mut row = vec![
@@ -644,7 +642,7 @@ impl Schedule {
     /// The next work to hand out: a DEM, a model task whose mill is done, [`Work::Stop`] when
     /// everything is finished, or `None` when nothing is ready yet (ask again after the next
     /// report).
-    pub fn next(&mut self) -> Option<Work> {
+    pub fn next_work(&mut self) -> Option<Work> {
         if let Some(k) = self.dem_queue.pop_front() {
             self.outstanding += 1;
             return Some(Work::Dem(k));

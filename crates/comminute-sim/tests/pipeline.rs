@@ -157,3 +157,85 @@ fn bad_input_is_an_input_error_naming_the_file_or_the_material() {
     let e = simulate(&other, &lib, &RunOptions::default(), &mut |_: f64| {}).unwrap_err();
     assert!(e.is_input() && e.to_string().contains("unobtainium"), "{e}");
 }
+
+/// A plan of three speeds (the reference 0.70 among them) with two materials, without a DEM.
+fn three_speed_plan(materials: &str, lib: &MaterialLibrary) -> SweepPlan {
+    let text = SMALL_MILL.replace(
+        "[material]",
+        &format!("[sweep]\nspeed_fraction = [0.60, 0.70, 0.80]\nmaterial = {materials}\n[material]"),
+    );
+    let cfg = parse_simulate_config(Path::new("sweep.toml"), &text).unwrap();
+    SweepPlan::new(&cfg, lib).unwrap()
+}
+
+#[test]
+fn the_schedule_hands_out_the_largest_dem_first_and_each_model_after_its_mill() {
+    use comminute_sim::sweep::{Schedule, Work, dem_cost};
+    let lib = MaterialLibrary::builtin();
+    let plan = three_speed_plan("[\"copper_ore\", \"limestone_2\"]", &lib);
+    // The slowest speed takes the most steps for the same revolutions.
+    let order = plan.dem_order();
+    assert_eq!(order.len(), 3);
+    let speeds: Vec<f64> = order.iter().map(|&k| plan.mills[k].speed_fraction).collect();
+    assert_eq!(speeds, [0.60, 0.70, 0.80]);
+    assert!(dem_cost(&plan.mills[order[0]]) > dem_cost(&plan.mills[order[2]]));
+    let tasks = plan.model_tasks();
+    assert_eq!(tasks.len(), 6, "the reference (0.70) is a grid point: no task of its own");
+    let mut s = Schedule::new(&plan);
+    let handed: Vec<Work> = (0..3).map(|_| s.next_work().unwrap()).collect();
+    assert_eq!(handed, order.iter().map(|&k| Work::Dem(k)).collect::<Vec<_>>());
+    // Nothing is ready until a DEM finishes; then only the tasks of that mill.
+    assert_eq!(s.next_work(), None);
+    assert!(s.dem_finished(order[2], true).is_empty());
+    let mut models = Vec::new();
+    while let Some(Work::Model(t)) = s.next_work() {
+        assert_eq!(plan.task_mill(&tasks[t]), order[2]);
+        models.push(t);
+    }
+    assert_eq!(models.len(), 2);
+    // A failed DEM fails its tasks, which are never handed out.
+    let failed = s.dem_finished(order[0], false);
+    assert_eq!(failed.len(), 2);
+    assert!(failed.iter().all(|&t| plan.task_mill(&tasks[t]) == order[0]));
+    assert!(s.dem_finished(order[1], true).is_empty());
+    for _ in 0..2 {
+        assert!(matches!(s.next_work(), Some(Work::Model(_))));
+    }
+    assert_eq!(s.next_work(), None, "four model tasks still out");
+    for _ in 0..4 {
+        s.model_finished();
+    }
+    assert_eq!(s.next_work(), Some(Work::Stop));
+}
+
+#[test]
+fn a_condition_that_fails_does_not_stop_the_others_and_the_rerun_does_the_rest() {
+    let builtin = MaterialLibrary::builtin();
+    // `my_ore` is a user material (examples/my-ore.toml): not in the built-in library.
+    let plan = three_speed_plan("[\"copper_ore\", \"my_ore\"]", &builtin);
+    assert_eq!(plan.point_errors.iter().filter(|e| e.is_some()).count(), 3);
+    let cache = tempfile::tempdir().unwrap();
+    let e = plan.run(&builtin, cache.path(), false, &mut |_: f64| {}).unwrap_err();
+    match &e {
+        comminute_sim::SimError::Sweep { failures, conditions } => {
+            assert_eq!((failures.len(), *conditions), (3, 6));
+            assert!(failures.iter().all(|f| f.condition.starts_with("my_ore at D = 0.15 m")), "{failures:?}");
+            assert!(failures[0].error.contains("my_ore"), "{failures:?}");
+        }
+        other => panic!("{other}"),
+    }
+    assert!(!e.is_input() && !e.is_stopped());
+    assert!(e.to_string().contains("3 of 6 sweep conditions failed"), "{e}");
+    // Every mill's DEM finished and is cached.
+    assert_eq!(std::fs::read_dir(cache.path()).unwrap().count(), 3);
+    let lib = MaterialLibrary::with_user_file(Some(&examples().join("my-ore.toml"))).unwrap();
+    let plan = three_speed_plan("[\"copper_ore\", \"my_ore\"]", &lib);
+    let r = plan.run(&lib, cache.path(), false, &mut |_: f64| {}).unwrap();
+    assert_eq!((r.summary["dem_runs"].as_u64(), r.summary["dem_cached"].as_u64()), (Some(0), Some(3)));
+    assert_eq!(r.rows.len(), 6);
+    // A sweep in which no condition can run is refused before any DEM.
+    let text = SMALL_MILL.replace("[material]", "[sweep]\nmaterial = [\"my_ore\"]\n[material]");
+    let cfg = parse_simulate_config(Path::new("sweep.toml"), &text).unwrap();
+    let e = SweepPlan::new(&cfg, &builtin).unwrap_err();
+    assert!(e.is_input() && e.to_string().contains("my_ore"), "{e}");
+}

@@ -11,11 +11,11 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
+use comminute_io::outdir::OutputDir;
 use comminute_io::simulate_config::read_simulate_config;
 use comminute_report::{
     Block, Chart, HtmlTable, Report, Section, Series, fmt_num, render_html, render_png, render_svg,
 };
-use comminute_io::outdir::OutputDir;
 use comminute_sim::sweep::{SweepPlan, SweepResult};
 
 use crate::Global;
@@ -51,6 +51,12 @@ pub struct SweepArgs {
     pub oversubscribe: bool,
 }
 
+/// Whether this process was started by an MPI launcher (`mpirun`, `mpiexec`, Slurm's `srun`):
+/// the variables that OpenMPI, PMI and PMIx set for each rank.
+pub fn launched() -> bool {
+    ["OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_SIZE", "PMI_RANK"].iter().any(|v| std::env::var_os(v).is_some())
+}
+
 /// The cache folder of a sweep: `--cache`, else `OUT/dem-cache`.
 pub fn cache_dir(a: &SweepArgs) -> PathBuf {
     a.cache.clone().unwrap_or_else(|| a.out.join("dem-cache"))
@@ -75,8 +81,20 @@ pub fn warn_unrunnable(plan: &SweepPlan) {
 /// Entry point.
 pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     #[cfg(feature = "mpi")]
-    if crate::commands::sweep_mpi::launched() {
+    if launched() {
         return crate::commands::sweep_mpi::run(global, a);
+    }
+    #[cfg(not(feature = "mpi"))]
+    if launched() {
+        anyhow::bail!(
+            "this process was started by an MPI launcher, but this comminute was built without MPI (each rank would run the whole sweep): build it with `cargo build --release --features mpi`"
+        );
+    }
+    #[cfg(feature = "mpi")]
+    if a.threads_per_rank != 1 || a.oversubscribe {
+        anyhow::bail!(
+            "--threads-per-rank and --oversubscribe are options of a sweep under mpirun (this process was not started by an MPI launcher; alone, a sweep runs its mills side by side on every core)"
+        );
     }
     let t0 = Instant::now();
     let cfg = read_simulate_config(&a.config)?;

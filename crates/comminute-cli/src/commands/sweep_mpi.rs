@@ -38,12 +38,6 @@ use serde::{Deserialize, Serialize};
 use super::sweep::SweepArgs;
 use crate::Global;
 
-/// Whether this process was started by an MPI launcher (`mpirun`, `mpiexec`, Slurm's `srun`):
-/// the variables that OpenMPI, PMI and PMIx set for each rank.
-pub fn launched() -> bool {
-    ["OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_SIZE", "PMI_RANK"].iter().any(|v| std::env::var_os(v).is_some())
-}
-
 /// What a worker tells rank 0: that it is ready, or what its last work gave.
 #[derive(Debug, Serialize, Deserialize)]
 enum Report {
@@ -89,7 +83,8 @@ impl<'a> Worker<'a> {
         match *w {
             Work::Dem(k) => {
                 let t0 = Instant::now();
-                let r = self.pool.install(|| plan.run_dem(k, self.cache, self.threads, self.allow_large, &mut |_: f64| {}));
+                let r =
+                    self.pool.install(|| plan.run_dem(k, self.cache, self.threads, self.allow_large, &mut |_: f64| {}));
                 let result = r.map(|(rec, cached)| {
                     let s = MillSummary::of(&rec, cached);
                     self.last = Some((k, rec));
@@ -125,8 +120,8 @@ enum Who {
 }
 
 /// Runs the sweep of `a` over the ranks of the MPI job this process belongs to. Rank 0 returns
-/// what the command prints; the other ranks return nothing (and exit non-zero, silently, when
-/// rank 0 reports an error).
+/// what the command prints, or the error; the other ranks return nothing (also when rank 0
+/// reports an error: they stop silently).
 pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     let Some((universe, threading)) = mpi::initialize_with_threading(mpi::Threading::Funneled) else {
         bail!("MPI was initialised twice");
@@ -145,7 +140,9 @@ pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     let result = if rank == 0 { root(global, a, &world) } else { follower(global, a, &world).map(|()| String::new()) };
     drop(universe);
     match result {
-        Err(e) if rank != 0 && e.is::<Quiet>() => std::process::exit(1),
+        // Rank 0 prints the error and exits non-zero, which `mpirun` reports; the others end
+        // cleanly so that the launcher does not kill rank 0 before it has printed.
+        Err(e) if rank != 0 && e.is::<Quiet>() => Ok(String::new()),
         r => r,
     }
 }
@@ -354,7 +351,11 @@ fn root(global: &Global, a: &SweepArgs, world: &SimpleCommunicator) -> Result<St
                             "sweep: DEM {dems_done}/{} on rank {}: {mill}: {}",
                             plan.mills.len(),
                             rank_of(who),
-                            if m.cached { "from the cache".to_string() } else { format!("{} balls, {wall_s:.1} s", m.n_balls) }
+                            if m.cached {
+                                "from the cache".to_string()
+                            } else {
+                                format!("{} balls, {wall_s:.1} s", m.n_balls)
+                            }
                         ),
                         Err(e) if talk => eprintln!("sweep: DEM of {mill} failed on rank {}: {e}", rank_of(who)),
                         _ => {}
@@ -364,14 +365,18 @@ fn root(global: &Global, a: &SweepArgs, world: &SimpleCommunicator) -> Result<St
                 Report::Model { t, result } => {
                     schedule.model_finished();
                     if let (Err(e), true) = (&result, talk) {
-                        eprintln!("sweep: model of {} failed on rank {}: {e}", plan.describe_task(&tasks[t]), rank_of(who));
+                        eprintln!(
+                            "sweep: model of {} failed on rank {}: {e}",
+                            plan.describe_task(&tasks[t]),
+                            rank_of(who)
+                        );
                     }
                     outcomes[t] = result;
                 }
             }
             idle.push_back(who);
             while let Some(&w) = idle.front() {
-                let Some(work) = schedule.next() else { break };
+                let Some(work) = schedule.next_work() else { break };
                 idle.pop_front();
                 stopped += usize::from(work == Work::Stop);
                 match w {

@@ -32,7 +32,7 @@ use comminute_sim::mechanistic::{
     Mechanistic, austin_s1, k_at_1mm, material, max_rate_position, mechanistic_of_dem, size_of_max_rate,
 };
 use comminute_sim::record::{DemRecord, dem_median_energy_j};
-use comminute_sim::sweep::conditions;
+use comminute_sim::sweep::{conditions, dem_cost};
 
 /// `validate` subcommands.
 #[derive(Subcommand, Debug)]
@@ -236,13 +236,6 @@ impl Plan {
         }
         all
     }
-}
-
-/// A rough cost of a mill's DEM (balls x steps), to run the largest first.
-fn dem_cost(m: &MillToml) -> f64 {
-    let spec = m.spec();
-    let p = spec.phases();
-    spec.ball_count() as f64 * (p.settle + p.warmup + p.measure) as f64
 }
 
 /// Mass of the balls of a DEM run (kg).
