@@ -629,12 +629,18 @@ pub struct Schedule {
 impl Schedule {
     /// The schedule of a plan's work.
     pub fn new(plan: &SweepPlan) -> Self {
-        let tasks = plan.model_tasks();
+        let task_mill = plan.model_tasks().iter().map(|t| plan.task_mill(t)).collect();
+        Self::from_parts(plan.dem_order(), plan.mills.len(), task_mill)
+    }
+
+    /// The schedule of `mills` DEM runs handed out in `dem_order` (indices below `mills`), and
+    /// of model tasks, each needing the mill of its entry in `task_mill`.
+    pub fn from_parts(dem_order: Vec<usize>, mills: usize, task_mill: Vec<usize>) -> Self {
         Self {
-            dem_queue: plan.dem_order().into(),
-            dem_done: vec![None; plan.mills.len()],
-            task_mill: tasks.iter().map(|t| plan.task_mill(t)).collect(),
-            model_queue: (0..tasks.len()).collect(),
+            dem_queue: dem_order.into(),
+            dem_done: vec![None; mills],
+            model_queue: (0..task_mill.len()).collect(),
+            task_mill,
             outstanding: 0,
         }
     }

@@ -8,6 +8,8 @@ pub mod dem_files;
 pub mod dwt;
 pub mod fit;
 pub mod materials;
+#[cfg(feature = "mpi")]
+pub mod mpi_farm;
 pub mod ore_mill;
 pub mod pbm;
 pub mod power;
@@ -16,6 +18,4 @@ pub mod scaleup;
 pub mod simulate;
 pub mod simulate_report;
 pub mod sweep;
-#[cfg(feature = "mpi")]
-pub mod sweep_mpi;
 pub mod validate;

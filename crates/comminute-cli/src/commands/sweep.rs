@@ -39,22 +39,27 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// Threads of each MPI rank for its DEM runs and models (under `mpirun`; the results do
-    /// not depend on it). One rank per core by default.
+    /// The options of a run under `mpirun`.
     #[cfg(feature = "mpi")]
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
-    pub threads_per_rank: u32,
-    /// Run more threads on a machine than it has cores (under `mpirun`: ranks per machine times
-    /// `--threads-per-rank`), refused otherwise.
-    #[cfg(feature = "mpi")]
-    #[arg(long)]
-    pub oversubscribe: bool,
+    #[command(flatten)]
+    pub mpi: crate::commands::mpi_farm::MpiArgs,
 }
 
 /// Whether this process was started by an MPI launcher (`mpirun`, `mpiexec`, Slurm's `srun`):
 /// the variables that OpenMPI, PMI and PMIx set for each rank.
 pub fn launched() -> bool {
     ["OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_SIZE", "PMI_RANK"].iter().any(|v| std::env::var_os(v).is_some())
+}
+
+/// Refuses a study started by an MPI launcher in a build without the `mpi` feature: each rank
+/// would run all of it and write the same folder.
+pub fn refuse_without_mpi() -> Result<()> {
+    if cfg!(not(feature = "mpi")) && launched() {
+        anyhow::bail!(
+            "this process was started by an MPI launcher, but this comminute was built without MPI (each rank would run the whole study): build it with `cargo build --release --features mpi`"
+        );
+    }
+    Ok(())
 }
 
 /// The cache folder of a sweep: `--cache`, else `OUT/dem-cache`.
@@ -82,20 +87,11 @@ pub fn warn_unrunnable(plan: &SweepPlan) {
 pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
     #[cfg(feature = "mpi")]
     if launched() {
-        return crate::commands::sweep_mpi::run(global, a);
+        return crate::commands::mpi_farm::sweep(global, a);
     }
-    #[cfg(not(feature = "mpi"))]
-    if launched() {
-        anyhow::bail!(
-            "this process was started by an MPI launcher, but this comminute was built without MPI (each rank would run the whole sweep): build it with `cargo build --release --features mpi`"
-        );
-    }
+    refuse_without_mpi()?;
     #[cfg(feature = "mpi")]
-    if a.threads_per_rank != 1 || a.oversubscribe {
-        anyhow::bail!(
-            "--threads-per-rank and --oversubscribe are options of a sweep under mpirun (this process was not started by an MPI launcher; alone, a sweep runs its mills side by side on every core)"
-        );
-    }
+    a.mpi.check_alone()?;
     let t0 = Instant::now();
     let cfg = read_simulate_config(&a.config)?;
     let lib = global.library()?;

@@ -56,6 +56,11 @@ pub struct Ct13Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// The options of a run under `mpirun` (the DEM mills are spread over the ranks; the model
+    /// runs and the figures follow on rank 0).
+    #[cfg(feature = "mpi")]
+    #[command(flatten)]
+    pub mpi: crate::commands::mpi_farm::MpiArgs,
 }
 
 pub fn run(global: &Global, cmd: &ValidateCommand) -> Result<String> {
@@ -340,35 +345,67 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
     let mut mills = plan.mills();
     mills.sort_by(|x, y| dem_cost(y).total_cmp(&dem_cost(x)));
     let cache = a.cache.clone().unwrap_or_else(|| a.out.join("dem-cache"));
-    let keep = crate::common::cache_entry(&a.out, &cache);
-    let od = crate::common::begin_output(global, &a.out, &[], &[keep.as_deref().unwrap_or("")])?;
-    std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
+    let stage = || {
+        let keep = crate::common::cache_entry(&a.out, &cache);
+        crate::common::begin_output(global, &a.out, &[], &[keep.as_deref().unwrap_or("")])
+    };
     let quiet = a.quiet || global.json;
-    if !quiet {
-        eprintln!(
-            "validate ct13{}: {} DEM mills, {} model runs, {} threads",
-            if a.quick { " --quick" } else { "" },
-            mills.len(),
-            cases.len(),
-            rayon::current_num_threads()
-        );
-    }
-    let total_cost: f64 = mills.iter().map(dem_cost).sum();
-    let bar = progress_bar("DEM ", quiet);
-    let done = Mutex::new(0.0f64);
-    let dems: Vec<(MillToml, DemRecord, bool)> = mills
-        .par_iter()
-        .map(|m| {
-            let (rec, cached) = comminute_sim::sweep::cached_dem(m, &cache, false, &mut |_| {})?;
-            let mut d = done.lock().expect("progress lock");
-            *d += dem_cost(m);
-            progress_update(&bar, *d / total_cost);
-            Ok((m.clone(), rec, cached))
-        })
-        .collect::<Result<_>>()?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    crate::commands::sweep::refuse_without_mpi()?;
+    // Under mpirun the DEM mills are spread over the ranks (into the shared cache), and rank 0
+    // goes on alone; the other ranks are done.
+    #[cfg(feature = "mpi")]
+    let over_ranks = if crate::commands::sweep::launched() {
+        if !quiet {
+            eprintln!(
+                "validate ct13{}: {} DEM mills over the MPI ranks, then {} model runs on rank 0",
+                if a.quick { " --quick" } else { "" },
+                mills.len(),
+                cases.len()
+            );
+        }
+        match crate::commands::mpi_farm::dem_runs(&a.mpi, &mills, &cache, !quiet, stage)? {
+            Some(done) => Some(done),
+            None => return Ok(String::new()),
+        }
+    } else {
+        a.mpi.check_alone()?;
+        None
+    };
+    #[cfg(not(feature = "mpi"))]
+    let over_ranks: Option<(comminute_io::outdir::OutputDir, Vec<(DemRecord, bool)>)> = None;
+    let (od, dems): (_, Vec<(MillToml, DemRecord, bool)>) = match over_ranks {
+        Some((od, done)) => (od, mills.iter().cloned().zip(done).map(|(m, (rec, cached))| (m, rec, cached)).collect()),
+        None => {
+            let od = stage()?;
+            std::fs::create_dir_all(&cache).with_context(|| format!("creating {}", cache.display()))?;
+            if !quiet {
+                eprintln!(
+                    "validate ct13{}: {} DEM mills, {} model runs, {} threads",
+                    if a.quick { " --quick" } else { "" },
+                    mills.len(),
+                    cases.len(),
+                    rayon::current_num_threads()
+                );
+            }
+            let total_cost: f64 = mills.iter().map(dem_cost).sum();
+            let bar = progress_bar("DEM ", quiet);
+            let done = Mutex::new(0.0f64);
+            let dems = mills
+                .par_iter()
+                .map(|m| {
+                    let (rec, cached) = comminute_sim::sweep::cached_dem(m, &cache, false, &mut |_| {})?;
+                    let mut d = done.lock().expect("progress lock");
+                    *d += dem_cost(m);
+                    progress_update(&bar, *d / total_cost);
+                    Ok((m.clone(), rec, cached))
+                })
+                .collect::<Result<_>>()?;
+            if let Some(b) = &bar {
+                b.finish_and_clear();
+            }
+            (od, dems)
+        }
+    };
     let dem_wall_s = t0.elapsed().as_secs_f64();
     let outcomes: Vec<Outcome> = cases
         .par_iter()
