@@ -45,10 +45,16 @@ fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
-/// A sweep output's file with the command's wall time masked (it is the only difference).
-fn masked(dir: &Path, file: &str) -> String {
+/// An output file with the lines that measure the machine masked, the only lines that differ: a
+/// sweep's `"wall_s"`, or (`broad`) every line holding `wall` or `steps_per_s` (the timing keys
+/// of `cli_golden.rs`) or the threads that the model stage had.
+fn masked(dir: &Path, file: &str, broad: bool) -> String {
     let t = std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(file).display()));
-    t.lines().map(|l| if l.contains("\"wall_s\"") { "  \"wall_s\": #," } else { l }).collect::<Vec<_>>().join("\n")
+    let timing = |l: &str| {
+        l.contains("\"wall_s\"")
+            || (broad && (l.contains("wall") || l.contains("steps_per_s") || l.contains("\"threads\"")))
+    };
+    t.lines().map(|l| if timing(l) { "#" } else { l }).collect::<Vec<_>>().join("\n")
 }
 
 #[test]
@@ -66,9 +72,9 @@ fn two_and_three_ranks_write_the_outputs_of_one_process() {
         assert!(out.status.success(), "np {np}: {err}");
         assert!(err.contains(&format!("over {np} MPI ranks x 1 thread(s)")), "{err}");
         // Every mill's DEM ran once, on some rank.
-        assert_eq!(err.matches("sweep: DEM ").count(), 3, "{err}");
+        assert_eq!(err.lines().filter(|l| l.starts_with("DEM ")).count(), 3, "{err}");
         for f in ["sweep.json", "sweep.csv", "index.html", "s1_vs_specific_power.svg"] {
-            assert_eq!(masked(&single, f), masked(&o, f), "np {np}: {f} differs");
+            assert_eq!(masked(&single, f, false), masked(&o, f, false), "np {np}: {f} differs");
         }
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(o.join("sweep.json")).unwrap()).unwrap();
@@ -97,7 +103,7 @@ fn a_failing_condition_fails_alone_and_the_rerun_does_the_rest() {
     assert_eq!(err.matches("my_ore at D = 0.15 m").count(), 6, "each failed condition, warned and listed: {err}");
     assert!(!err.contains("panicked"), "{err}");
     // The other conditions finished: every mill's DEM is in the cache; no output looks complete.
-    assert_eq!(err.matches("sweep: DEM ").count(), 3, "{err}");
+    assert_eq!(err.lines().filter(|l| l.starts_with("DEM ")).count(), 3, "{err}");
     let cached = std::fs::read_dir(o.join("dem-cache"))
         .unwrap()
         .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("dem-"))
@@ -195,6 +201,33 @@ fn a_rank_that_dies_ends_the_job_with_a_message() {
 }
 
 #[test]
+fn ctrl_c_to_mpirun_leaves_no_partial_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = config(dir.path(), 20.0, "[\"copper_ore\"]");
+    let o = dir.path().join("interrupted-run");
+    let mut c = mpirun(2, &["sweep", cfg.to_str().unwrap(), "--out", o.to_str().unwrap()]);
+    let mut child = c.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let marker = o.to_str().unwrap().to_string();
+    let t0 = Instant::now();
+    while rank_pids(&marker, 1).is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "rank 1 did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    // mpirun passes the interrupt on to the ranks as SIGTERM.
+    assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert!(!status.success(), "{err}");
+    assert!(err.contains("interrupted: the run's partial output was removed"), "{err}");
+    let left: Vec<String> =
+        std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(left.iter().all(|f| !f.contains("partial")), "{left:?}");
+    assert!(!o.join("sweep.json").exists());
+}
+
+#[test]
 fn threads_beyond_the_cores_are_refused_and_a_bad_configuration_is_reported_once() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = config(dir.path(), 0.5, "[\"copper_ore\"]");
@@ -218,4 +251,28 @@ fn threads_beyond_the_cores_are_refused_and_a_bad_configuration_is_reported_once
     assert!(!out.status.success(), "{err}");
     assert_eq!(err.matches("unknown field `speed_fractoin`").count(), 1, "{err}");
     assert!(!err.contains("panicked"), "{err}");
+}
+
+/// `validate ct13 --quick` over two ranks writes the files of one process (a few minutes on 2
+/// cores, so not in CI: `cargo test -p comminute-cli --features mpi --test cli_mpi -- --ignored`).
+#[test]
+#[ignore]
+fn validate_over_two_ranks_writes_the_outputs_of_one_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let (one, two) = (dir.path().join("one"), dir.path().join("two"));
+    let out = common::run(&["validate", "ct13", "--quick", "--out", one.to_str().unwrap(), "--quiet"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = output(mpirun(2, &["validate", "ct13", "--quick", "--out", two.to_str().unwrap(), "--oversubscribe"]));
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mut files: Vec<String> = std::fs::read_dir(&one)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        // The report's text and the manifest show the wall time and the files' sizes.
+        .filter(|f| f == "validation.json" || f.ends_with(".csv") || f.ends_with(".svg"))
+        .collect();
+    files.sort();
+    assert!(files.len() > 3, "{files:?}");
+    for f in &files {
+        assert_eq!(masked(&one, f, true), masked(&two, f, true), "{f} differs");
+    }
 }

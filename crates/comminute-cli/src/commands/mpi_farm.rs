@@ -395,7 +395,10 @@ fn share(world: &SimpleCommunicator, text: Option<&str>) -> Option<String> {
         return None;
     }
     let mut bytes = text.map_or_else(|| vec![0u8; len as usize], |t| t.as_bytes().to_vec());
-    root.broadcast_into(&mut bytes[..]);
+    // An empty buffer is not a valid broadcast (OpenMPI: MPI_ERR_ARG).
+    if len > 0 {
+        root.broadcast_into(&mut bytes[..]);
+    }
     Some(String::from_utf8(bytes).expect("rank 0 sent UTF-8"))
 }
 
@@ -490,11 +493,12 @@ pub type DemRuns = Vec<(DemRecord, bool)>;
 /// first (it stages the output; its error stops every rank) and the result is what it gave and
 /// each mill's record (read back from the cache) with whether it was there before the run; the
 /// other ranks get `None` and have nothing more to do. A mill that fails fails the study.
+/// `talk`: the study's name, to tell stderr of the runs (`None`: quiet).
 pub fn dem_runs<T>(
     m: &MpiArgs,
     mills: &[MillToml],
     cache: &Path,
-    talk: bool,
+    talk: Option<&str>,
     prepare: impl FnOnce() -> Result<T>,
 ) -> Result<Option<(T, DemRuns)>> {
     with_mpi("validate", |world| {
@@ -514,10 +518,15 @@ pub fn dem_runs<T>(
         share(world, prepared.as_ref().ok().map(|_| ""));
         let t = prepared?;
         check_ranks(world, m, Some(&farm))?;
-        if talk {
-            eprintln!("DEM: {} mills over {} MPI ranks x {} thread(s)", mills.len(), world.size(), m.threads_per_rank);
+        if let Some(what) = talk {
+            eprintln!(
+                "{what}: {} DEM mills over {} MPI ranks x {} thread(s)",
+                mills.len(),
+                world.size(),
+                m.threads_per_rank
+            );
         }
-        let (summaries, _) = serve(world, &farm, talk);
+        let (summaries, _) = serve(world, &farm, talk.is_some());
         let mut dems = Vec::with_capacity(mills.len());
         for (mill, s) in mills.iter().zip(summaries) {
             let s = s.map_err(|e| anyhow::anyhow!("{}: {e}", describe_mill(mill)))?;

@@ -355,15 +355,12 @@ fn ct13(global: &Global, a: &Ct13Args) -> Result<String> {
     // goes on alone; the other ranks are done.
     #[cfg(feature = "mpi")]
     let over_ranks = if crate::commands::sweep::launched() {
-        if !quiet {
-            eprintln!(
-                "validate ct13{}: {} DEM mills over the MPI ranks, then {} model runs on rank 0",
-                if a.quick { " --quick" } else { "" },
-                mills.len(),
-                cases.len()
-            );
-        }
-        match crate::commands::mpi_farm::dem_runs(&a.mpi, &mills, &cache, !quiet, stage)? {
+        let name = format!(
+            "validate ct13{} (then {} model runs on rank 0)",
+            if a.quick { " --quick" } else { "" },
+            cases.len()
+        );
+        match crate::commands::mpi_farm::dem_runs(&a.mpi, &mills, &cache, (!quiet).then_some(name.as_str()), stage)? {
             Some(done) => Some(done),
             None => return Ok(String::new()),
         }
