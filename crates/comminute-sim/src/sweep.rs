@@ -63,9 +63,9 @@ pub fn cached_dem_on(
 ) -> Result<(DemRecord, bool)> {
     let file = cache_file(cache, mill);
     if file.is_file() {
-        std::fs::read_to_string(&file)
+        let text = std::fs::read_to_string(&file)
             .map_err(|e| SimError::File { path: file.clone(), message: format!("reading: {e}") })?;
-        if let Some(rec) = load_cached_dem(mill, cache) {
+        if let Some(rec) = record_of(&text, mill) {
             return Ok((rec, true));
         }
     }
@@ -163,8 +163,13 @@ pub fn dem_cost(m: &MillToml) -> f64 {
 /// The DEM record of `mill` in the cache folder `cache`, if an entry of that mill is there
 /// and readable (no run).
 pub fn load_cached_dem(mill: &MillToml, cache: &Path) -> Option<DemRecord> {
-    let text = std::fs::read_to_string(cache_file(cache, mill)).ok()?;
-    serde_json::from_str::<DemRecord>(&text).ok().filter(|rec| rec.mill == *mill)
+    record_of(&std::fs::read_to_string(cache_file(cache, mill)).ok()?, mill)
+}
+
+/// The DEM record of `mill` in the text of a cache entry (`None`: another mill's, or an entry
+/// this version cannot read, which a new run replaces).
+fn record_of(text: &str, mill: &MillToml) -> Option<DemRecord> {
+    serde_json::from_str::<DemRecord>(text).ok().filter(|rec| rec.mill == *mill)
 }
 
 /// A unit of a sweep's model stage.
