@@ -165,7 +165,14 @@ fn run_command(global: &Global, command: Command) -> anyhow::Result<String> {
     let global = global.clone();
     match command {
         Command::Simulate(a) => commands::simulate::run(&global, &a),
-        Command::Sweep(a) => commands::sweep::run(&global, &a),
+        Command::Sweep(a) => {
+            // Under mpirun the sweep's work is spread over the ranks.
+            #[cfg(feature = "mpi")]
+            if commands::sweep::launched() {
+                return commands::mpi_farm::sweep(&global, &a);
+            }
+            commands::sweep::run(&global, &a)
+        }
         Command::Characterise(a) => commands::characterise::run(&global, &a),
         Command::Run(a) => {
             eprintln!("{}", commands::characterise::RUN_DEPRECATED);

@@ -8,6 +8,7 @@ use comminute_dem::DemError;
 use comminute_io::IoError;
 use comminute_mechanistic::MechError;
 use comminute_pbm::PbmError;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 /// An error of a pipeline run. Its message is the one the CLI prints: the file, line and key
@@ -48,7 +49,7 @@ pub enum SimError {
     #[error("{}", sweep_failures(failures, *conditions))]
     Sweep {
         /// The failed conditions, in the order of the grid.
-        failures: Vec<crate::sweep::Failure>,
+        failures: Vec<Failure>,
         /// Conditions of the sweep in all.
         conditions: usize,
     },
@@ -68,8 +69,17 @@ impl From<DemError> for SimError {
     }
 }
 
+/// A condition of a sweep that failed, and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// The condition in words: the material, then the mill.
+    pub condition: String,
+    /// The error's message.
+    pub error: String,
+}
+
 /// The message of [`SimError::Sweep`]: a count, then one line per failed condition.
-fn sweep_failures(failures: &[crate::sweep::Failure], conditions: usize) -> String {
+fn sweep_failures(failures: &[Failure], conditions: usize) -> String {
     let mut s = format!(
         "{} of {conditions} sweep conditions failed (the others finished; their DEM runs are in the cache, so a rerun does only the rest):",
         failures.len()

@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+pub use crate::error::Failure;
 use crate::error::{Context, Result, SimError};
 use crate::mechanistic::{
     Mechanistic, austin_json, austin_s1, k_at_1mm, material, mechanistic_of_dem, size_of_max_rate,
@@ -259,15 +260,6 @@ impl MillSummary {
             cached,
         }
     }
-}
-
-/// A condition of a sweep that failed, and why.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Failure {
-    /// The condition ([`Point::describe`]).
-    pub condition: String,
-    /// The error's message.
-    pub error: String,
 }
 
 /// A sweep checked and ready to run: its grid points and its distinct mills.

@@ -9,6 +9,8 @@ pub mod dwt;
 pub mod fit;
 pub mod materials;
 #[cfg(feature = "mpi")]
+pub mod mpi_args;
+#[cfg(feature = "mpi")]
 pub mod mpi_farm;
 pub mod ore_mill;
 pub mod pbm;

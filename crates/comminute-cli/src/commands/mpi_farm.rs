@@ -26,7 +26,6 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Result, bail};
-use clap::Args;
 use comminute_io::materials::MaterialLibrary;
 use comminute_io::simulate_config::{MillToml, parse_simulate_config, read_simulate_config};
 use comminute_sim::record::DemRecord;
@@ -38,33 +37,9 @@ use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use serde::{Deserialize, Serialize};
 
+use super::mpi_args::MpiArgs;
 use super::sweep::SweepArgs;
 use crate::Global;
-
-/// The options of a study under `mpirun`.
-#[derive(Args, Debug, Clone)]
-pub struct MpiArgs {
-    /// Threads of each MPI rank for its DEM runs and models (under `mpirun`; the results do
-    /// not depend on it). One rank per core by default.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
-    pub threads_per_rank: u32,
-    /// Run more threads on a machine than it has cores (under `mpirun`: ranks per machine times
-    /// `--threads-per-rank`), refused otherwise.
-    #[arg(long)]
-    pub oversubscribe: bool,
-}
-
-impl MpiArgs {
-    /// Refuses these options in a process that no MPI launcher started (they would do nothing).
-    pub fn check_alone(&self) -> Result<()> {
-        if self.threads_per_rank != 1 || self.oversubscribe {
-            bail!(
-                "--threads-per-rank and --oversubscribe are options of a run under mpirun (this process was not started by an MPI launcher; alone, the DEM mills run side by side on every core)"
-            );
-        }
-        Ok(())
-    }
-}
 
 /// What a worker tells rank 0: that it is ready, or what its last work gave.
 #[derive(Debug, Serialize, Deserialize)]

@@ -42,7 +42,7 @@ pub struct SweepArgs {
     /// The options of a run under `mpirun`.
     #[cfg(feature = "mpi")]
     #[command(flatten)]
-    pub mpi: crate::commands::mpi_farm::MpiArgs,
+    pub mpi: crate::commands::mpi_args::MpiArgs,
 }
 
 /// Whether this process was started by an MPI launcher (`mpirun`, `mpiexec`, Slurm's `srun`):
@@ -83,12 +83,9 @@ pub fn warn_unrunnable(plan: &SweepPlan) {
     }
 }
 
-/// Entry point.
+/// Entry point of a sweep in one process (`main` sends one under an MPI launcher to
+/// `mpi_farm::sweep` in builds with the `mpi` feature).
 pub fn run(global: &Global, a: &SweepArgs) -> Result<String> {
-    #[cfg(feature = "mpi")]
-    if launched() {
-        return crate::commands::mpi_farm::sweep(global, a);
-    }
     refuse_without_mpi()?;
     #[cfg(feature = "mpi")]
     a.mpi.check_alone()?;

@@ -60,7 +60,7 @@ pub struct Ct13Args {
     /// runs and the figures follow on rank 0).
     #[cfg(feature = "mpi")]
     #[command(flatten)]
-    pub mpi: crate::commands::mpi_farm::MpiArgs,
+    pub mpi: crate::commands::mpi_args::MpiArgs,
 }
 
 pub fn run(global: &Global, cmd: &ValidateCommand) -> Result<String> {
