@@ -161,6 +161,14 @@ pub fn dem_cost(m: &MillToml) -> f64 {
     spec.ball_count() as f64 * (p.settle + p.warmup + p.measure) as f64
 }
 
+/// The indices of `mills`, the largest DEM first ([`dem_cost`]; ties in the given order).
+pub fn largest_first(mills: &[MillToml]) -> Vec<usize> {
+    let cost: Vec<f64> = mills.iter().map(dem_cost).collect();
+    let mut order: Vec<usize> = (0..mills.len()).collect();
+    order.sort_by(|&a, &b| cost[b].total_cmp(&cost[a]));
+    order
+}
+
 /// The DEM record of `mill` in the cache folder `cache`, if an entry of that mill is there
 /// and readable (no run).
 pub fn load_cached_dem(mill: &MillToml, cache: &Path) -> Option<DemRecord> {
@@ -318,10 +326,7 @@ impl SweepPlan {
     /// The indices of [`SweepPlan::mills`], the largest DEM first ([`dem_cost`]; ties in the
     /// plan's order).
     pub fn dem_order(&self) -> Vec<usize> {
-        let cost: Vec<f64> = self.mills.iter().map(dem_cost).collect();
-        let mut order: Vec<usize> = (0..self.mills.len()).collect();
-        order.sort_by(|&a, &b| cost[b].total_cmp(&cost[a]));
-        order
+        largest_first(&self.mills)
     }
 
     /// The index in [`SweepPlan::mills`] of a mill of the plan.

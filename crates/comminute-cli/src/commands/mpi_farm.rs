@@ -30,7 +30,8 @@ use comminute_io::materials::MaterialLibrary;
 use comminute_io::simulate_config::{MillToml, parse_simulate_config, read_simulate_config};
 use comminute_sim::record::DemRecord;
 use comminute_sim::sweep::{
-    MillSummary, ModelTask, Outcome, Schedule, SweepPlan, Work, cached_dem_on, dem_cost, describe_mill, load_cached_dem,
+    MillSummary, ModelTask, Outcome, Schedule, SweepPlan, Work, cached_dem_on, describe_mill, largest_first,
+    load_cached_dem,
 };
 use mpi::point_to_point::MatchedReceiveVec;
 use mpi::topology::SimpleCommunicator;
@@ -65,34 +66,37 @@ fn decode<T: for<'de> Deserialize<'de>>(b: &[u8]) -> T {
 /// The work of a study: its DEM mills and, for a sweep, its model tasks.
 struct Farm<'a> {
     mills: &'a [MillToml],
-    /// A sweep's plan and library: the model tasks (none for `validate`).
+    /// A sweep's plan and library (`None` for `validate`, which has no model tasks).
     sweep: Option<(&'a SweepPlan, &'a MaterialLibrary)>,
+    /// The sweep's model tasks ([`SweepPlan::model_tasks`]), once.
+    tasks: Vec<ModelTask>,
     cache: &'a Path,
     threads: usize,
     allow_large: bool,
 }
 
-impl Farm<'_> {
-    fn tasks(&self) -> Vec<ModelTask> {
-        self.sweep.map_or_else(Vec::new, |(p, _)| p.model_tasks())
+impl<'a> Farm<'a> {
+    fn new(
+        mills: &'a [MillToml],
+        sweep: Option<(&'a SweepPlan, &'a MaterialLibrary)>,
+        cache: &'a Path,
+        threads: usize,
+        allow_large: bool,
+    ) -> Self {
+        let tasks = sweep.map_or_else(Vec::new, |(p, _)| p.model_tasks());
+        Self { mills, sweep, tasks, cache, threads, allow_large }
     }
 
     fn schedule(&self) -> Schedule {
-        match self.sweep {
-            Some((p, _)) => Schedule::new(p),
-            None => {
-                let mut order: Vec<usize> = (0..self.mills.len()).collect();
-                order.sort_by(|&a, &b| dem_cost(&self.mills[b]).total_cmp(&dem_cost(&self.mills[a])));
-                Schedule::from_parts(order, self.mills.len(), Vec::new())
-            }
-        }
+        let task_mill = self.sweep.map_or_else(Vec::new, |(p, _)| self.tasks.iter().map(|t| p.task_mill(t)).collect());
+        Schedule::from_parts(largest_first(self.mills), self.mills.len(), task_mill)
     }
 
     /// A fingerprint of the work (its mills and model tasks), to check that every rank sees the
     /// same.
     fn fingerprint(&self) -> u64 {
         let mut h = std::collections::hash_map::DefaultHasher::new();
-        format!("{:?} {:?}", self.mills, self.tasks()).hash(&mut h);
+        format!("{:?} {:?}", self.mills, self.tasks).hash(&mut h);
         h.finish()
     }
 }
@@ -100,7 +104,6 @@ impl Farm<'_> {
 /// One rank's worker: runs the work it is handed.
 struct Worker<'a> {
     farm: &'a Farm<'a>,
-    tasks: Vec<ModelTask>,
     pool: rayon::ThreadPool,
     /// The last DEM record this worker ran or loaded (model tasks of one mill come together).
     last: Option<(usize, DemRecord)>,
@@ -109,7 +112,7 @@ struct Worker<'a> {
 impl<'a> Worker<'a> {
     fn new(farm: &'a Farm<'a>) -> Self {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(farm.threads).build().expect("a thread pool");
-        Self { farm, tasks: farm.tasks(), pool, last: None }
+        Self { farm, pool, last: None }
     }
 
     fn work(&mut self, w: &Work) -> Report {
@@ -132,7 +135,7 @@ impl<'a> Worker<'a> {
             }
             Work::Model(t) => {
                 let (plan, lib) = f.sweep.expect("model tasks belong to a sweep");
-                let task = &self.tasks[t];
+                let task = &f.tasks[t];
                 let k = plan.task_mill(task);
                 if self.last.as_ref().is_none_or(|l| l.0 != k) {
                     self.last = load_cached_dem(&f.mills[k], f.cache).map(|r| (k, r));
@@ -166,7 +169,7 @@ type Gathered = (Vec<std::result::Result<MillSummary, String>>, Vec<std::result:
 /// each DEM and each failure.
 fn serve(world: &SimpleCommunicator, farm: &Farm<'_>, talk: bool) -> Gathered {
     let size = world.size() as usize;
-    let tasks = farm.tasks();
+    let tasks = &farm.tasks;
     let mut schedule = farm.schedule();
     let mut mills: Vec<std::result::Result<MillSummary, String>> = vec![Err("not run".into()); farm.mills.len()];
     let mut outcomes: Vec<std::result::Result<Outcome, String>> = vec![Err("not run".into()); tasks.len()];
@@ -397,13 +400,8 @@ fn sweep_follower(global: &Global, a: &SweepArgs, world: &SimpleCommunicator) ->
         eprintln!("comminute sweep: rank {}: {e:#}", world.rank());
     }
     let cache = super::sweep::cache_dir(a);
-    let farm = plan.as_ref().ok().map(|p| Farm {
-        mills: &p.mills,
-        sweep: Some((p, lib)),
-        cache: &cache,
-        threads: a.mpi.threads_per_rank as usize,
-        allow_large: a.allow_large,
-    });
+    let threads = a.mpi.threads_per_rank as usize;
+    let farm = plan.as_ref().ok().map(|p| Farm::new(&p.mills, Some((p, lib)), &cache, threads, a.allow_large));
     if check_ranks(world, &a.mpi, farm.as_ref()).is_err() {
         return Err(Quiet.into());
     }
@@ -433,13 +431,7 @@ fn sweep_root(global: &Global, a: &SweepArgs, world: &SimpleCommunicator) -> Res
         }
     };
     let lib = global.library()?;
-    let farm = Farm {
-        mills: &plan.mills,
-        sweep: Some((&plan, lib)),
-        cache: &cache,
-        threads: a.mpi.threads_per_rank as usize,
-        allow_large: a.allow_large,
-    };
+    let farm = Farm::new(&plan.mills, Some((&plan, lib)), &cache, a.mpi.threads_per_rank as usize, a.allow_large);
     check_ranks(world, &a.mpi, Some(&farm))?;
     let talk = !(a.quiet || global.json);
     if talk {
@@ -448,14 +440,14 @@ fn sweep_root(global: &Global, a: &SweepArgs, world: &SimpleCommunicator) -> Res
             "sweep: {} grid points, {} mills (DEM), {} model runs, over {} MPI ranks x {} thread(s)",
             plan.points.len(),
             plan.mills.len(),
-            farm.tasks().len(),
+            farm.tasks.len(),
             world.size(),
             a.mpi.threads_per_rank
         );
     }
     let (mills, outcomes) = serve(world, &farm, talk);
     let outcomes: Vec<(ModelTask, std::result::Result<Outcome, String>)> =
-        farm.tasks().into_iter().zip(outcomes).collect();
+        farm.tasks.iter().cloned().zip(outcomes).collect();
     let sweep = plan.assemble(&mills, &outcomes, t0.elapsed().as_secs_f64())?;
     super::sweep::write(global, a, &plan, &sweep, od, t0)
 }
@@ -477,7 +469,7 @@ pub fn dem_runs<T>(
     prepare: impl FnOnce() -> Result<T>,
 ) -> Result<Option<(T, DemRuns)>> {
     with_mpi("validate", |world| {
-        let farm = Farm { mills, sweep: None, cache, threads: m.threads_per_rank as usize, allow_large: false };
+        let farm = Farm::new(mills, None, cache, m.threads_per_rank as usize, false);
         if world.rank() != 0 {
             share(world, None).ok_or(Quiet)?;
             if check_ranks(world, m, Some(&farm)).is_err() {
