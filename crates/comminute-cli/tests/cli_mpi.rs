@@ -161,23 +161,30 @@ fn rank_pids(marker: &str, rank: usize) -> Vec<u32> {
     pids
 }
 
-#[test]
-fn a_rank_that_dies_ends_the_job_with_a_message() {
-    let dir = tempfile::tempdir().unwrap();
-    // Long enough DEM runs that rank 1 is still working when it is killed.
-    let cfg = config(dir.path(), 20.0, "[\"copper_ore\"]");
-    let o = dir.path().join("killed-rank-run");
+/// Starts a 2-rank sweep of long DEM runs into `dir/name` and waits until rank 1 runs: the job,
+/// the output folder and rank 1's process id.
+fn start_long_sweep(dir: &Path, name: &str) -> (std::process::Child, PathBuf, u32) {
+    // Long enough DEM runs that rank 1 is still working when it is stopped.
+    let cfg = config(dir, 20.0, "[\"copper_ore\"]");
+    let o = dir.join(name);
     let mut c = mpirun(2, &["sweep", cfg.to_str().unwrap(), "--out", o.to_str().unwrap()]);
-    let mut child = c.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
-    let marker = o.to_str().unwrap().to_string();
+    let child = c.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let t0 = Instant::now();
     let pid = loop {
-        if let Some(&p) = rank_pids(&marker, 1).first() {
+        if let Some(&p) = rank_pids(o.to_str().unwrap(), 1).first() {
             break p;
         }
         assert!(t0.elapsed() < Duration::from_secs(60), "rank 1 did not start");
         std::thread::sleep(Duration::from_millis(50));
     };
+    (child, o, pid)
+}
+
+#[test]
+fn a_rank_that_dies_ends_the_job_with_a_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut child, o, pid) = start_long_sweep(dir.path(), "killed-rank-run");
+    let marker = o.to_str().unwrap().to_string();
     std::thread::sleep(Duration::from_millis(500));
     assert!(Command::new("kill").args(["-9", &pid.to_string()]).status().unwrap().success());
     // The job ends (no hang) within a minute, with a non-zero status and the launcher's word.
@@ -203,16 +210,7 @@ fn a_rank_that_dies_ends_the_job_with_a_message() {
 #[test]
 fn ctrl_c_to_mpirun_leaves_no_partial_output() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = config(dir.path(), 20.0, "[\"copper_ore\"]");
-    let o = dir.path().join("interrupted-run");
-    let mut c = mpirun(2, &["sweep", cfg.to_str().unwrap(), "--out", o.to_str().unwrap()]);
-    let mut child = c.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
-    let marker = o.to_str().unwrap().to_string();
-    let t0 = Instant::now();
-    while rank_pids(&marker, 1).is_empty() {
-        assert!(t0.elapsed() < Duration::from_secs(60), "rank 1 did not start");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    let (mut child, o, _) = start_long_sweep(dir.path(), "interrupted-run");
     std::thread::sleep(Duration::from_millis(1500));
     // mpirun passes the interrupt on to the ranks as SIGTERM.
     assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
